@@ -1,0 +1,1 @@
+//! D3QN agent: network, replay, exploration, learner.

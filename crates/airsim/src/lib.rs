@@ -1,0 +1,1 @@
+//! AirSim RPC: client backend and server.

@@ -1,0 +1,1 @@
+//! CNN person detectors.

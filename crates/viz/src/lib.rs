@@ -1,0 +1,1 @@
+//! Visualisation: previews, maps, recordings, plots.
