@@ -178,3 +178,23 @@ pub trait Simulator {
     /// The camera the backend renders through.
     fn camera(&self) -> CameraSpec;
 }
+
+/// A boxed backend is a backend, so callers can pick one at run time
+/// (`--backend embedded|airsim`) and still use generic code.
+impl<S: Simulator + ?Sized> Simulator for Box<S> {
+    fn reset(&mut self, seed: u64) -> SimResult<()> {
+        (**self).reset(seed)
+    }
+    fn takeoff(&mut self) -> SimResult<()> {
+        (**self).takeoff()
+    }
+    fn apply(&mut self, command: VelocityCommand, duration: f32) -> SimResult<()> {
+        (**self).apply(command, duration)
+    }
+    fn capture(&mut self, requests: &[ImageType]) -> SimResult<Frame> {
+        (**self).capture(requests)
+    }
+    fn camera(&self) -> CameraSpec {
+        (**self).camera()
+    }
+}

@@ -64,3 +64,18 @@ pub trait Detector {
     /// Called at each episode start with the episode's seed.
     fn reset(&mut self, _seed: u64) {}
 }
+
+impl<D: Detector + ?Sized> Detector for Box<D> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn required_images(&self) -> &[ImageType] {
+        (**self).required_images()
+    }
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>, DetectError> {
+        (**self).detect(frame)
+    }
+    fn reset(&mut self, seed: u64) {
+        (**self).reset(seed)
+    }
+}
