@@ -1,0 +1,219 @@
+//! The follow task's configuration: the `[task]` section of a run config.
+//!
+//! Every default is declared here, next to the field it sets, and is what the
+//! article used where the article says. `configs/defaults.toml` repeats them
+//! with the same comments, and a test keeps the two equal.
+
+use serde::{Deserialize, Serialize};
+
+/// `[task]`: control, episode length, actions, reward, observation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// Seconds each action's velocity command is held (the article: 4 Hz).
+    pub control_period: f32,
+    /// Steps after which an episode is truncated (not terminated).
+    pub max_steps: usize,
+    /// The discrete action table (DESIGN.md): no action moves backwards.
+    pub actions: Vec<ActionSpec>,
+    pub reward: RewardConfig,
+    pub observation: ObservationConfig,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            control_period: 0.25,
+            max_steps: 600,
+            actions: ActionSpec::article_table(),
+            reward: RewardConfig::default(),
+            observation: ObservationConfig::default(),
+        }
+    }
+}
+
+/// One action: a body-frame velocity command.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSpec {
+    /// Forward speed, m/s (must be >= 0: the drone never flies backwards).
+    pub forward: f32,
+    /// Vertical speed, m/s, NED: + is down.
+    pub vertical: f32,
+    /// Yaw rate, degrees/s, + turns right.
+    pub yaw_rate_deg: f32,
+}
+
+impl ActionSpec {
+    /// The 8-action table of DESIGN.md.
+    pub fn article_table() -> Vec<ActionSpec> {
+        let a = |forward, vertical, yaw_rate_deg| ActionSpec {
+            forward,
+            vertical,
+            yaw_rate_deg,
+        };
+        vec![
+            a(1.0, 0.0, 0.0),
+            a(2.0, 0.0, 0.0),
+            a(1.0, 0.0, -30.0),
+            a(1.0, 0.0, 30.0),
+            a(0.25, 0.0, -60.0),
+            a(0.25, 0.0, 60.0),
+            a(1.0, -0.5, 0.0),
+            a(1.0, 0.5, 0.0),
+        ]
+    }
+}
+
+/// `[task.reward]`: the article's three terms and two optional extras.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Reward on a collision (the episode then terminates).
+    pub collision: f32,
+    /// Weight of `sqrt(2)/2 - l` when the person is detected (`l`: distance
+    /// of the box centre from the image centre, normalised coordinates).
+    pub tracking_weight: f32,
+    /// Weight of `v * cos(omega) * dt` when the person is not detected
+    /// (Xie et al.: fast, straight, collision-free search).
+    pub search_weight: f32,
+    /// Optional, off at 0: weight of `-|h - target_box_height|` when detected,
+    /// `h` the box height as a fraction of the image (keep a distance).
+    pub distance_weight: f32,
+    /// Box height (fraction of the image) the distance term aims for.
+    pub target_box_height: f32,
+    /// Optional, off at 0: subtracted on the step the person is lost after
+    /// being seen on the previous step.
+    pub lost_penalty: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            collision: -10.0,
+            tracking_weight: 1.0,
+            search_weight: 1.0,
+            distance_weight: 0.0,
+            target_box_height: 0.5,
+            lost_penalty: 0.0,
+        }
+    }
+}
+
+/// `[task.observation]`: the state the agent sees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationConfig {
+    /// Width of each frame fed to the agent, pixels.
+    pub width: usize,
+    /// Height of each frame, pixels.
+    pub height: usize,
+    /// Frames stacked into one observation (`k`).
+    pub stack: usize,
+    /// Depth (m) that maps to 1.0 (white); farther is clipped.
+    pub d_max: f32,
+}
+
+impl Default for ObservationConfig {
+    fn default() -> Self {
+        Self {
+            width: 84,
+            height: 84,
+            stack: 4,
+            d_max: 20.0,
+        }
+    }
+}
+
+/// A configuration value that cannot work, named by its TOML key.
+#[derive(Debug, thiserror::Error)]
+#[error("bad value for `{key}`: {problem}")]
+pub struct ConfigError {
+    pub key: String,
+    pub problem: String,
+}
+
+fn bad(key: &str, problem: impl Into<String>) -> ConfigError {
+    ConfigError {
+        key: key.to_string(),
+        problem: problem.into(),
+    }
+}
+
+impl TaskConfig {
+    /// Checks values serde cannot: ranges and the action table.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite_pos = |v: f32| v.is_finite() && v > 0.0;
+        if !finite_pos(self.control_period) {
+            return Err(bad(
+                "task.control_period",
+                format!(
+                    "{} is not a positive number of seconds",
+                    self.control_period
+                ),
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(bad(
+                "task.max_steps",
+                "0 steps: expected a positive step limit",
+            ));
+        }
+        if self.actions.is_empty() {
+            return Err(bad("task.actions", "empty: expected at least one action"));
+        }
+        for (i, a) in self.actions.iter().enumerate() {
+            if !(a.forward.is_finite() && a.forward >= 0.0) {
+                return Err(bad(
+                    &format!("task.actions[{i}].forward"),
+                    format!(
+                        "{}: expected a finite speed >= 0 (no action moves backwards)",
+                        a.forward
+                    ),
+                ));
+            }
+            if !a.vertical.is_finite() || !a.yaw_rate_deg.is_finite() {
+                return Err(bad(
+                    &format!("task.actions[{i}]"),
+                    "expected finite vertical and yaw_rate_deg",
+                ));
+            }
+        }
+        let o = &self.observation;
+        if o.width == 0 || o.height == 0 {
+            return Err(bad(
+                "task.observation.width/height",
+                format!("{}x{}: expected positive sizes", o.width, o.height),
+            ));
+        }
+        if o.stack == 0 {
+            return Err(bad(
+                "task.observation.stack",
+                "0: expected at least 1 frame",
+            ));
+        }
+        if !finite_pos(o.d_max) {
+            return Err(bad(
+                "task.observation.d_max",
+                format!("{}: expected a positive depth in metres", o.d_max),
+            ));
+        }
+        let r = &self.reward;
+        for (k, v) in [
+            ("collision", r.collision),
+            ("tracking_weight", r.tracking_weight),
+            ("search_weight", r.search_weight),
+            ("distance_weight", r.distance_weight),
+            ("target_box_height", r.target_box_height),
+            ("lost_penalty", r.lost_penalty),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(
+                    &format!("task.reward.{k}"),
+                    format!("{v}: expected a finite number"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,223 @@
+//! The `Env`: Gymnasium's `reset`/`step` contract over any [`Simulator`].
+//!
+//! `reset(seed)` -> `(obs, info)`; `step(action)` -> `(obs, reward,
+//! terminated, truncated, info)`. A collision *terminates* (the learner does
+//! not bootstrap); the step limit *truncates* (it does).
+
+use crate::config::{ConfigError, TaskConfig};
+use crate::detector::{DetectError, Detection, Detector};
+use crate::observation::{Observation, ObservationSpace, StateEncoder};
+use crate::reward::{centring_error, reward, StepOutcome};
+use skyfollow_sim::{Frame, ImageType, Pose, SimError, Simulator, VelocityCommand};
+
+/// What `step` and `reset` report besides the observation.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    /// Steps taken in this episode.
+    pub step: usize,
+    /// The person's box, when detected.
+    pub detection: Option<Detection>,
+    /// `l`: distance of the box centre from the image centre (normalised),
+    /// when detected.
+    pub centring_error: Option<f32>,
+    /// Ground-truth horizontal distance drone–person, metres, when the
+    /// backend knows the person's pose.
+    pub person_distance: Option<f32>,
+    pub collided: bool,
+    pub drone: Pose,
+    pub person: Option<Pose>,
+    /// The velocity command held on this step (zero after reset).
+    pub command: VelocityCommand,
+}
+
+impl StepInfo {
+    pub fn detected(&self) -> bool {
+        self.detection.is_some()
+    }
+}
+
+/// One `step`'s result.
+#[derive(Clone, Debug)]
+pub struct Step {
+    pub obs: Observation,
+    pub reward: f32,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Detect(#[from] DetectError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("action {action} is out of range: the action space has {n} actions (0..{n})")]
+    BadAction { action: usize, n: usize },
+    #[error("step() called on a finished episode: call reset() first")]
+    EpisodeOver,
+    #[error("the backend returned no DepthPerspective image")]
+    NoDepth,
+}
+
+/// The follow task over a backend `S` with a detector `D`.
+pub struct FollowEnv<S, D> {
+    sim: S,
+    detector: D,
+    cfg: TaskConfig,
+    commands: Vec<VelocityCommand>,
+    encoder: StateEncoder,
+    requests: Vec<ImageType>,
+    step: usize,
+    done: bool,
+    was_detected: bool,
+    last_frame: Frame,
+}
+
+impl<S: Simulator, D: Detector> FollowEnv<S, D> {
+    pub fn new(sim: S, detector: D, cfg: TaskConfig) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let commands = cfg
+            .actions
+            .iter()
+            .map(|a| VelocityCommand {
+                forward: a.forward,
+                vertical: a.vertical,
+                yaw_rate: a.yaw_rate_deg.to_radians(),
+            })
+            .collect();
+        let mut requests = vec![ImageType::DepthPerspective];
+        for &r in detector.required_images() {
+            if !requests.contains(&r) {
+                requests.push(r);
+            }
+        }
+        Ok(Self {
+            encoder: StateEncoder::new(cfg.observation.clone()),
+            sim,
+            detector,
+            commands,
+            requests,
+            cfg,
+            step: 0,
+            done: true,
+            was_detected: false,
+            last_frame: Frame::default(),
+        })
+    }
+
+    /// `Discrete(n)`: the number of actions.
+    pub fn action_count(&self) -> usize {
+        self.commands.len()
+    }
+    pub fn observation_space(&self) -> ObservationSpace {
+        self.encoder.space()
+    }
+    pub fn config(&self) -> &TaskConfig {
+        &self.cfg
+    }
+    /// The velocity command of an action.
+    pub fn command(&self, action: usize) -> Option<VelocityCommand> {
+        self.commands.get(action).copied()
+    }
+    pub fn sim(&self) -> &S {
+        &self.sim
+    }
+    pub fn sim_mut(&mut self) -> &mut S {
+        &mut self.sim
+    }
+    /// The last frame the backend rendered (for recordings and debugging).
+    pub fn last_frame(&self) -> &Frame {
+        &self.last_frame
+    }
+
+    /// Starts an episode: backend reset + takeoff, fresh frame stack.
+    pub fn reset(&mut self, seed: u64) -> Result<(Observation, StepInfo), EnvError> {
+        self.sim.reset(seed)?;
+        self.sim.takeoff()?;
+        self.detector.reset(seed);
+        self.step = 0;
+        self.done = false;
+        let (detection, info) = self.observe(VelocityCommand::default())?;
+        let depth = self
+            .last_frame
+            .depth_perspective
+            .as_ref()
+            .ok_or(EnvError::NoDepth)?;
+        let obs = self.encoder.reset(depth, detection.as_ref());
+        self.was_detected = info.detected();
+        Ok((obs, info))
+    }
+
+    /// Holds the action's command for one control period.
+    pub fn step(&mut self, action: usize) -> Result<Step, EnvError> {
+        if self.done {
+            return Err(EnvError::EpisodeOver);
+        }
+        let command = self.command(action).ok_or(EnvError::BadAction {
+            action,
+            n: self.commands.len(),
+        })?;
+        self.sim.apply(command, self.cfg.control_period)?;
+        self.step += 1;
+        let (detection, info) = self.observe(command)?;
+        let depth = self
+            .last_frame
+            .depth_perspective
+            .as_ref()
+            .ok_or(EnvError::NoDepth)?;
+        let obs = self.encoder.push(depth, detection.as_ref());
+        let r = reward(
+            &self.cfg.reward,
+            &StepOutcome {
+                collided: info.collided,
+                detection: detection.as_ref(),
+                was_detected: self.was_detected,
+                command,
+                dt: self.cfg.control_period,
+            },
+        );
+        self.was_detected = info.detected();
+        let terminated = info.collided;
+        let truncated = !terminated && self.step >= self.cfg.max_steps;
+        self.done = terminated || truncated;
+        Ok(Step {
+            obs,
+            reward: r,
+            terminated,
+            truncated,
+            info,
+        })
+    }
+
+    fn observe(
+        &mut self,
+        command: VelocityCommand,
+    ) -> Result<(Option<Detection>, StepInfo), EnvError> {
+        self.last_frame = self.sim.capture(&self.requests)?;
+        let f = &self.last_frame;
+        let detection = self
+            .detector
+            .detect(f)?
+            .into_iter()
+            .filter(|d| d.class == "person")
+            .max_by(|a, b| a.score.total_cmp(&b.score));
+        let drone = f.vehicle.pose;
+        let person_distance = f
+            .person
+            .map(|p| (p.position - drone.position).truncate().length());
+        let info = StepInfo {
+            step: self.step,
+            centring_error: detection.as_ref().map(centring_error),
+            detection: detection.clone(),
+            person_distance,
+            collided: f.collision.has_collided,
+            drone,
+            person: f.person,
+            command,
+        };
+        Ok((detection, info))
+    }
+}

@@ -1,0 +1,172 @@
+//! `servo`: a hand-written visual-servo follower, the classical controller a
+//! user would try first.
+//!
+//! It uses only what the agent sees: the detected box and the depth image
+//! (the newest frame of the observation). It yaws toward the box centre,
+//! climbs or descends toward it, slows down when the box is large or the
+//! depth ahead is near, and when the person is lost it turns toward the side
+//! where it last saw them. The wanted command is then snapped to the nearest
+//! action of the table.
+
+use super::Policy;
+use crate::env::StepInfo;
+use crate::observation::Observation;
+use serde::{Deserialize, Serialize};
+use skyfollow_sim::VelocityCommand;
+
+/// Gains and thresholds of the servo follower (`[servo]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoConfig {
+    /// Yaw rate (deg/s) per unit of horizontal box-centre offset.
+    pub yaw_gain: f32,
+    /// Vertical offset of the box centre (normalised) beyond which it climbs
+    /// or descends.
+    pub vertical_deadband: f32,
+    /// Box height (fraction of the image) above which it creeps.
+    pub near_box_height: f32,
+    /// Box height below which it flies at full speed.
+    pub far_box_height: f32,
+    /// Depth (m) ahead under which it creeps and turns away.
+    pub obstacle_distance: f32,
+}
+
+impl Default for ServoConfig {
+    fn default() -> Self {
+        Self {
+            yaw_gain: 300.0,
+            vertical_deadband: 0.12,
+            near_box_height: 0.55,
+            far_box_height: 0.3,
+            obstacle_distance: 1.5,
+        }
+    }
+}
+
+pub struct ServoPolicy {
+    cfg: ServoConfig,
+    commands: Vec<VelocityCommand>,
+    d_max: f32,
+    /// +1 if the person was last seen right of centre, -1 if left.
+    last_side: f32,
+}
+
+impl ServoPolicy {
+    /// `commands`: the action table; `d_max`: the depth that maps to 1.0.
+    pub fn new(cfg: ServoConfig, commands: Vec<VelocityCommand>, d_max: f32) -> Self {
+        Self {
+            cfg,
+            commands,
+            d_max,
+            last_side: 1.0,
+        }
+    }
+
+    /// Nearest depth (m) in the central third of the newest frame, outside
+    /// the person's box (which is painted white and hides the depth).
+    fn depth_ahead(&self, obs: &Observation, bbox: Option<[f32; 4]>) -> (f32, f32, f32) {
+        let (w, h) = (obs.width, obs.height);
+        let f = obs.latest();
+        let inside = |x: usize, y: usize| {
+            bbox.is_some_and(|b| {
+                let (u, v) = ((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+                u >= b[0] && u <= b[2] && v >= b[1] && v <= b[3]
+            })
+        };
+        let scan = |x0: usize, x1: usize| {
+            let mut m = u8::MAX;
+            for y in h / 4..(3 * h) / 4 {
+                for x in x0..x1 {
+                    if !inside(x, y) {
+                        m = m.min(f[y * w + x]);
+                    }
+                }
+            }
+            m as f32 / 255.0 * self.d_max
+        };
+        (
+            scan(0, w / 3),
+            scan(w / 3, (2 * w) / 3),
+            scan((2 * w) / 3, w),
+        )
+    }
+
+    fn nearest_action(&self, want: VelocityCommand) -> usize {
+        let cost = |c: &VelocityCommand| {
+            (c.forward - want.forward).powi(2)
+                + ((c.yaw_rate - want.yaw_rate) / 30f32.to_radians()).powi(2)
+                + ((c.vertical - want.vertical) / 0.5).powi(2)
+        };
+        (0..self.commands.len())
+            .min_by(|&a, &b| cost(&self.commands[a]).total_cmp(&cost(&self.commands[b])))
+            .unwrap_or(0)
+    }
+}
+
+impl Policy for ServoPolicy {
+    fn name(&self) -> String {
+        "servo".into()
+    }
+    fn reset(&mut self, _seed: u64) {
+        self.last_side = 1.0;
+    }
+    fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
+        let c = &self.cfg;
+        let bbox = info.detection.as_ref().map(|d| d.bbox);
+        let (left, ahead, right) = self.depth_ahead(obs, bbox);
+        let want = match &info.detection {
+            Some(d) => {
+                let (cx, cy) = d.centre();
+                let (ex, ey) = (cx - 0.5, cy - 0.5);
+                self.last_side = if ex >= 0.0 { 1.0 } else { -1.0 };
+                let box_h = d.bbox[3] - d.bbox[1];
+                let mut forward = if box_h > c.near_box_height {
+                    0.25
+                } else if box_h > c.far_box_height {
+                    1.0
+                } else {
+                    2.0
+                };
+                let mut yaw = (c.yaw_gain * ex).clamp(-60.0, 60.0);
+                if ahead < c.obstacle_distance {
+                    forward = 0.25;
+                    if ex.abs() < 0.1 {
+                        yaw = if left > right { -60.0 } else { 60.0 };
+                    }
+                }
+                // The box centre sits at the person's waist; steer altitude
+                // only for large offsets so the drone does not sink to it.
+                let vertical = if ey > c.vertical_deadband {
+                    0.5
+                } else if ey < -c.vertical_deadband {
+                    -0.5
+                } else {
+                    0.0
+                };
+                VelocityCommand {
+                    forward,
+                    vertical,
+                    yaw_rate: yaw.to_radians(),
+                }
+            }
+            None => {
+                // Search: turn (slowly moving) toward where the person was.
+                let yaw = if ahead < c.obstacle_distance && (left - right).abs() > 0.5 {
+                    if left > right {
+                        -60.0
+                    } else {
+                        60.0
+                    }
+                } else {
+                    60.0 * self.last_side
+                };
+                VelocityCommand {
+                    forward: 0.25,
+                    vertical: 0.0,
+                    yaw_rate: f32::to_radians(yaw),
+                }
+            }
+        };
+        self.nearest_action(want)
+    }
+}
