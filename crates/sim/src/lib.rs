@@ -11,7 +11,21 @@
 //! simulator, the AirSim client) implements it. Everything is in AirSim's
 //! conventions: NED (x north/forward, y east/right, z down), metres, seconds,
 //! radians internally.
+//!
+//! The embedded simulator: [`world`] (data files), [`geometry`] (shapes,
+//! parry3d), [`person`], [`drone`], [`camera`] (ray caster), and
+//! [`EmbeddedSim`] tying them together.
 
 pub mod api;
+pub mod camera;
+pub mod config;
+pub mod drone;
+mod embedded;
+pub mod geometry;
+pub mod person;
+pub mod world;
 
 pub use api::*;
+pub use config::SimConfig;
+pub use embedded::{EmbeddedSim, SceneObject};
+pub use world::World;

@@ -1,0 +1,522 @@
+//! [`EmbeddedSim`]: the embedded backend. A world, a walking person, a
+//! velocity-controlled drone and a ray-cast camera, stepped at a fixed
+//! physics rate; deterministic (same world, config, seed and commands give
+//! bit-identical frames).
+
+use crate::api::*;
+use crate::camera::raycast::{Geom, SimdPath};
+use crate::camera::{Camera, SceneItem};
+use crate::config::SimConfig;
+use crate::drone::{Drone, FlightModel};
+use crate::geometry::{Shape, Sphere};
+use crate::person::{Part, Person};
+use crate::world::World;
+use glam::{Vec2, Vec3};
+use parry3d::math::Pose as PPose;
+use parry3d::shape::SharedShape;
+
+/// Upper bound on how fast any point of the person's limbs moves relative to
+/// the feet, m/s (leg and arm swing); used to skip contact queries safely.
+const LIMB_SPEED: f32 = 2.5;
+
+/// A named thing in the scene with its segmentation id and pose (what
+/// AirSim's `simListSceneObjects` / `simGetObjectPose` report).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneObject {
+    pub name: String,
+    pub segmentation_id: u8,
+    pub pose: Pose,
+}
+
+/// The embedded simulator backend.
+pub struct EmbeddedSim {
+    world: World,
+    config: SimConfig,
+    model: FlightModel,
+    camera: Camera,
+    /// Floor, ceiling and boxes, then the person's parts (refreshed per capture).
+    items: Vec<SceneItem>,
+    static_items: usize,
+    /// All static boxes as one parry compound (its BVH serves large worlds).
+    compound: SharedShape,
+    drone: Drone,
+    person: Person,
+    landed: bool,
+    command: VelocityCommand,
+    collision: CollisionState,
+    /// Physics steps since reset.
+    steps: u64,
+    /// Simulated time requested but not yet stepped (less than one step).
+    debt: f64,
+    /// Distance the drone may still move before the world or the person can
+    /// touch it (conservative advancement: skips contact queries).
+    world_margin: f32,
+    person_margin: f32,
+}
+
+impl EmbeddedSim {
+    /// A simulator for `world` with `config`; starts as after `reset(0)`.
+    pub fn new(world: World, config: SimConfig) -> SimResult<EmbeddedSim> {
+        config.validate().map_err(SimError::Backend)?;
+        let spec = CameraSpec {
+            width: config.width,
+            height: config.height,
+            fov_h: config.fov_deg.to_radians(),
+        };
+        let mut items = Vec::new();
+        let mat = |o: usize| &world.materials[world.objects[o].material];
+        for (o, z) in [(world.floor, 0.0), (world.ceiling, -world.size.z)] {
+            let m = mat(o);
+            items.push(SceneItem {
+                geom: Geom::Plane { z },
+                seg: world.objects[o].segmentation_id,
+                color: m.color,
+                checker: m.checker,
+            });
+        }
+        for b in &world.boxes {
+            let m = mat(b.object);
+            items.push(SceneItem {
+                geom: Geom::Solid(Shape::Box(b.shape)),
+                seg: world.objects[b.object].segmentation_id,
+                color: m.color,
+                checker: m.checker,
+            });
+        }
+        let static_items = items.len();
+        let compound = SharedShape::compound(
+            world
+                .boxes
+                .iter()
+                .map(|b| Shape::Box(b.shape).to_parry())
+                .collect(),
+        );
+        let person = Person::new(&world, 0);
+        let mut sim = EmbeddedSim {
+            model: FlightModel::from_config(&config),
+            camera: Camera::new(spec, config.max_range),
+            items,
+            static_items,
+            compound,
+            drone: Drone::default(),
+            person,
+            landed: true,
+            command: VelocityCommand::default(),
+            collision: CollisionState::default(),
+            steps: 0,
+            debt: 0.0,
+            world_margin: 0.0,
+            person_margin: 0.0,
+            world,
+            config,
+        };
+        sim.reset(0)?;
+        Ok(sim)
+    }
+
+    /// Loads a world by name or path and builds a simulator with `config`.
+    pub fn load(world: &str, config: SimConfig) -> SimResult<EmbeddedSim> {
+        let w = World::load(world).map_err(|e| SimError::World(e.to_string()))?;
+        EmbeddedSim::new(w, config)
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Simulated seconds since reset.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 / self.config.physics_hz as f64
+    }
+
+    pub fn drone_state(&self) -> VehicleState {
+        self.drone.state()
+    }
+
+    /// Whether the drone stands on the floor (after reset, before takeoff).
+    pub fn landed(&self) -> bool {
+        self.landed
+    }
+
+    pub fn collision(&self) -> CollisionState {
+        self.collision
+    }
+
+    /// The person's feet position and heading.
+    pub fn person_pose(&self) -> Pose {
+        self.person.pose()
+    }
+
+    pub fn person_id(&self) -> u8 {
+        self.world.person.segmentation_id
+    }
+
+    /// The person's body solids, NED.
+    pub fn person_shapes(&self) -> [Shape; 6] {
+        self.person.body().map(|(s, _)| s)
+    }
+
+    /// Moves the drone (teleport: velocity and yaw rate zeroed; only
+    /// position and yaw are used). The drone counts as flying afterwards.
+    pub fn set_drone_pose(&mut self, pose: Pose) {
+        self.drone.position = pose.position;
+        self.drone.yaw = pose.yaw;
+        self.drone.stop();
+        self.landed = false;
+        self.world_margin = 0.0;
+        self.person_margin = 0.0;
+    }
+
+    /// The command held from now on by [`EmbeddedSim::step_physics`].
+    pub fn set_command(&mut self, command: VelocityCommand) {
+        self.command = command;
+    }
+
+    pub fn command(&self) -> VelocityCommand {
+        self.command
+    }
+
+    /// The SIMD path of the camera's ray caster.
+    pub fn simd_path(&self) -> SimdPath {
+        self.camera.path()
+    }
+
+    /// Forces the ray caster's SIMD path (benchmarks compare them).
+    pub fn set_simd_path(&mut self, path: SimdPath) {
+        self.camera.set_path(path);
+    }
+
+    /// Named objects with ids and poses: the static objects, then `person`.
+    pub fn scene_objects(&self) -> Vec<SceneObject> {
+        let mut v: Vec<SceneObject> = self
+            .world
+            .objects
+            .iter()
+            .map(|o| SceneObject {
+                name: o.name.clone(),
+                segmentation_id: o.segmentation_id,
+                pose: Pose {
+                    position: o.center,
+                    ..Pose::default()
+                },
+            })
+            .collect();
+        v.push(SceneObject {
+            name: "person".into(),
+            segmentation_id: self.person_id(),
+            pose: self.person.pose(),
+        });
+        v
+    }
+
+    /// Advances time by `duration` seconds holding the current command
+    /// (whole physics steps; a remainder carries over to the next call).
+    pub fn step_physics(&mut self, duration: f64) {
+        let dt = 1.0 / self.config.physics_hz as f64;
+        self.debt += duration.max(0.0);
+        while self.debt >= dt * (1.0 - 1e-6) {
+            self.debt -= dt;
+            self.substep(dt as f32);
+        }
+        if self.debt < 0.0 {
+            self.debt = 0.0;
+        }
+    }
+
+    fn substep(&mut self, dt: f32) {
+        let before = self.person.body();
+        self.person.step(&self.world, dt);
+        let after = self.person.body();
+        let person_moved = before
+            .iter()
+            .zip(&after)
+            .map(|((a, _), (b, _))| shape_anchor_shift(a, b))
+            .fold(0.0, f32::max)
+            + LIMB_SPEED * dt;
+        self.steps += 1;
+        if self.collision.has_collided {
+            return;
+        }
+        if self.landed {
+            if self.command.vertical >= 0.0 {
+                // On the floor, only a climb command lifts off.
+                self.person_margin -= person_moved;
+                self.check_person();
+                return;
+            }
+            self.landed = false;
+        }
+        let from = self.drone.position;
+        self.drone.step(&self.command, &self.model, dt);
+        let moved = (self.drone.position - from).length();
+        self.world_margin -= moved;
+        self.person_margin -= moved + person_moved;
+        self.check_world();
+        self.check_person();
+    }
+
+    fn hit(&mut self, object_id: u8) {
+        if !self.collision.has_collided {
+            self.collision = CollisionState {
+                has_collided: true,
+                time: self.time(),
+                object_id,
+            };
+        }
+        self.drone.stop();
+    }
+
+    fn drone_ball(&self) -> (PPose, SharedShape) {
+        Shape::Sphere(Sphere {
+            center: self.drone.position,
+            radius: self.config.drone_radius,
+        })
+        .to_parry()
+    }
+
+    fn check_world(&mut self) {
+        if self.world_margin > 0.0 {
+            return;
+        }
+        let r = self.config.drone_radius;
+        let z = self.drone.position.z;
+        let floor = if self.landed { f32::INFINITY } else { -z - r };
+        let ceiling = z + self.world.size.z - r;
+        let (bp, ball) = self.drone_ball();
+        let boxes =
+            parry3d::query::distance(&bp, ball.as_ref(), &PPose::IDENTITY, self.compound.as_ref())
+                .map(|d| d.distance)
+                .unwrap_or(0.0);
+        let margin = floor.min(ceiling).min(boxes);
+        if margin > 0.0 {
+            self.world_margin = margin;
+            return;
+        }
+        let id = if floor <= 0.0 {
+            self.world.objects[self.world.floor].segmentation_id
+        } else if ceiling <= 0.0 {
+            self.world.objects[self.world.ceiling].segmentation_id
+        } else {
+            self.world
+                .boxes
+                .iter()
+                .find(|b| {
+                    let (p, s) = Shape::Box(b.shape).to_parry();
+                    parry3d::query::intersection_test(&bp, ball.as_ref(), &p, s.as_ref())
+                        .map(|i| i.intersecting)
+                        .unwrap_or(false)
+                })
+                .map(|b| self.world.objects[b.object].segmentation_id)
+                .unwrap_or(0)
+        };
+        self.hit(id);
+    }
+
+    fn check_person(&mut self) {
+        if self.person_margin > 0.0 {
+            return;
+        }
+        let (bp, ball) = self.drone_ball();
+        let margin = self
+            .person
+            .body()
+            .iter()
+            .map(|(s, _)| {
+                let (p, shape) = s.to_parry();
+                parry3d::query::distance(&bp, ball.as_ref(), &p, shape.as_ref())
+                    .map(|d| d.distance)
+                    .unwrap_or(0.0)
+            })
+            .fold(f32::INFINITY, f32::min);
+        if margin > 0.0 {
+            self.person_margin = margin;
+        } else {
+            self.hit(self.world.person.segmentation_id);
+        }
+    }
+
+    /// Where the drone starts for the person at `p`: behind them, on clear
+    /// floor, with room to climb to the start altitude.
+    fn spawn_point(&self, p: &Person) -> Option<Vec2> {
+        let back = -Vec2::from_angle(p.yaw);
+        let side = back.perp();
+        let r = self.config.drone_radius + 0.1;
+        let climb = self.config.start_altitude + self.config.drone_radius + 0.2;
+        let mut d = self.config.spawn_distance;
+        while d >= 1.0 {
+            for lateral in [0.0, 0.5, -0.5, 1.0, -1.0] {
+                let xy = p.xy + back * d + side * lateral;
+                let inside = xy.x > r
+                    && xy.y > r
+                    && xy.x < self.world.size.x - r
+                    && xy.y < self.world.size.y - r;
+                if inside
+                    && self.world.ground_height(xy.x, xy.y) == 0.0
+                    && self.world.blocked(xy, xy, r, climb).is_none()
+                    && self.world.boxes.iter().filter(|b| b.walkable).all(|b| {
+                        // Keep clear of the stair too.
+                        let grown = crate::geometry::BoxShape {
+                            min: b.shape.min - Vec3::splat(r),
+                            max: b.shape.max + Vec3::splat(r),
+                        };
+                        !grown.contains_xy(xy.x, xy.y)
+                    })
+                {
+                    return Some(xy);
+                }
+            }
+            d -= 0.5;
+        }
+        None
+    }
+
+    fn refresh_person_items(&mut self) {
+        self.items.truncate(self.static_items);
+        let spec = &self.world.person;
+        for (shape, part) in self.person.body() {
+            let color = match part {
+                Part::Skin => spec.skin,
+                Part::Shirt => spec.shirt,
+                Part::Trousers => spec.trousers,
+            };
+            self.items.push(SceneItem {
+                geom: Geom::Solid(shape),
+                seg: spec.segmentation_id,
+                color,
+                checker: 0.0,
+            });
+        }
+    }
+
+    /// Everything the camera sees right now, with segmentation ids and
+    /// colours (static world, then the person's parts).
+    pub fn scene_items(&mut self) -> &[SceneItem] {
+        self.refresh_person_items();
+        &self.items
+    }
+}
+
+/// How far a body part's reference points moved between two poses.
+fn shape_anchor_shift(a: &Shape, b: &Shape) -> f32 {
+    match (a, b) {
+        (Shape::Capsule(x), Shape::Capsule(y)) => (x.a - y.a).length().max((x.b - y.b).length()),
+        (Shape::Sphere(x), Shape::Sphere(y)) => (x.center - y.center).length(),
+        (Shape::Box(x), Shape::Box(y)) => (x.min - y.min).length().max((x.max - y.max).length()),
+        _ => f32::INFINITY,
+    }
+}
+
+impl Simulator for EmbeddedSim {
+    fn reset(&mut self, seed: u64) -> SimResult<()> {
+        // A person start with a clear spawn point behind it; seeds whose
+        // first draw has none move on deterministically.
+        for attempt in 0..64u64 {
+            let person = Person::new(
+                &self.world,
+                seed.wrapping_add(attempt.wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            );
+            if let Some(xy) = self.spawn_point(&person) {
+                let to = person.xy - xy;
+                self.drone = Drone {
+                    position: xy.extend(-self.config.drone_radius),
+                    velocity: Vec3::ZERO,
+                    yaw: to.y.atan2(to.x),
+                    yaw_rate: 0.0,
+                };
+                self.person = person;
+                self.landed = true;
+                self.command = VelocityCommand::default();
+                self.collision = CollisionState::default();
+                self.steps = 0;
+                self.debt = 0.0;
+                self.world_margin = 0.0;
+                self.person_margin = 0.0;
+                return Ok(());
+            }
+        }
+        Err(SimError::World(format!(
+            "world `{}`: found no clear floor behind the person to place the drone (spawn_distance {} m)",
+            self.world.source, self.config.spawn_distance
+        )))
+    }
+
+    fn takeoff(&mut self) -> SimResult<()> {
+        if !self.landed || self.collision.has_collided {
+            return Ok(());
+        }
+        let target = -self.config.start_altitude;
+        let dt = 1.0 / self.config.physics_hz;
+        let climb = self.config.takeoff_speed * dt;
+        self.command = VelocityCommand::default();
+        self.landed = false;
+        while self.drone.position.z > target && !self.collision.has_collided {
+            // A kinematic climb: straight up at the takeoff speed.
+            self.drone.position.z = (self.drone.position.z - climb).max(target);
+            self.drone.velocity = Vec3::new(0.0, 0.0, -self.config.takeoff_speed);
+            self.world_margin -= climb;
+            self.person_margin -= climb;
+            self.person.step(&self.world, dt);
+            self.person_margin -= LIMB_SPEED * dt + self.person.speed * dt + 0.2;
+            self.steps += 1;
+            // The floor is where it starts from: it does not count.
+            self.landed = self.drone.position.z > -self.config.drone_radius - 0.02;
+            self.check_world();
+            self.check_person();
+        }
+        self.landed = false;
+        self.drone.velocity = Vec3::ZERO;
+        Ok(())
+    }
+
+    fn apply(&mut self, command: VelocityCommand, duration: f32) -> SimResult<()> {
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(SimError::Backend(format!(
+                "apply: duration must be >= 0 seconds, got {duration}"
+            )));
+        }
+        self.set_command(command);
+        self.step_physics(duration as f64);
+        Ok(())
+    }
+
+    fn capture(&mut self, requests: &[ImageType]) -> SimResult<Frame> {
+        let mut frame = Frame {
+            time: self.time(),
+            camera: Some(self.camera.spec),
+            vehicle: self.drone.state(),
+            collision: self.collision,
+            person: Some(self.person.pose()),
+            person_id: Some(self.world.person.segmentation_id),
+            ..Frame::default()
+        };
+        if requests.is_empty() {
+            return Ok(frame);
+        }
+        self.refresh_person_items();
+        self.camera
+            .trace(&self.items, self.drone.position, self.drone.yaw);
+        for r in requests {
+            match r {
+                ImageType::DepthPerspective => {
+                    frame.depth_perspective = Some(self.camera.depth_perspective())
+                }
+                ImageType::DepthPlanar => frame.depth_planar = Some(self.camera.depth_planar()),
+                ImageType::Segmentation => {
+                    frame.segmentation = Some(self.camera.segmentation(&self.items))
+                }
+                ImageType::Scene => {
+                    frame.scene = Some(self.camera.scene(&self.items, &self.world.light))
+                }
+            }
+        }
+        Ok(frame)
+    }
+
+    fn camera(&self) -> CameraSpec {
+        self.camera.spec
+    }
+}

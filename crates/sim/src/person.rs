@@ -1,0 +1,258 @@
+//! The walking person: follows the world's route with per-seed speed,
+//! pauses and detours, turning at a bounded rate, feet on the stair's steps.
+//! Its body is five capsules (legs, torso, arms) and a sphere (head), about
+//! 1.75 m tall.
+
+use crate::api::Pose;
+use crate::drone::wrap_angle;
+use crate::geometry::{Capsule, Shape, Sphere};
+use crate::world::{RouteMode, World};
+use glam::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Distance to a waypoint at which the person heads for the next one.
+const ARRIVE_RADIUS: f32 = 0.25;
+/// Stride length of one full gait cycle, metres.
+const STRIDE: f32 = 1.4;
+/// Top of the head, metres above the feet.
+pub const HEIGHT: f32 = 1.75;
+
+/// What a body part wears: picks its colour in the Scene image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    Skin,
+    Shirt,
+    Trousers,
+}
+
+/// The person's walking state. All randomness comes from the seed given to
+/// [`Person::new`].
+#[derive(Clone, Debug)]
+pub struct Person {
+    rng: ChaCha8Rng,
+    /// Feet position on the floor plan.
+    pub xy: Vec2,
+    /// Height of the ground under the feet, metres above the floor.
+    pub ground: f32,
+    pub yaw: f32,
+    /// This episode's walking speed, m/s.
+    pub speed: f32,
+    /// Index of the waypoint walked to.
+    target: usize,
+    /// +1 or -1 along the waypoint list (ping-pong).
+    direction: i32,
+    /// Offset of the current target from its waypoint (the detour).
+    offset: Vec2,
+    pause_left: f32,
+    /// Gait phase, radians.
+    phase: f32,
+}
+
+impl Person {
+    /// Places the person at a seeded point of the route, heading along it.
+    pub fn new(world: &World, seed: u64) -> Person {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_9e50_0000_0001);
+        let spec = &world.person;
+        let speed = rng.gen_range(spec.speed[0]..=spec.speed[1]);
+        let pts = &world.route.waypoints;
+        let n = pts.len();
+        let segments = match world.route.mode {
+            RouteMode::Loop => n,
+            RouteMode::PingPong => n - 1,
+        };
+        let seg = rng.gen_range(0..segments);
+        let f = rng.gen_range(0.1f32..0.9);
+        let mut direction = 1;
+        let (mut from, mut to) = (seg, (seg + 1) % n);
+        if world.route.mode == RouteMode::PingPong && rng.gen_bool(0.5) {
+            std::mem::swap(&mut from, &mut to);
+            direction = -1;
+        }
+        let xy = pts[from].lerp(pts[to], f);
+        let d = pts[to] - xy;
+        Person {
+            rng,
+            xy,
+            ground: world.ground_height(xy.x, xy.y),
+            yaw: d.y.atan2(d.x),
+            speed,
+            target: to,
+            direction,
+            offset: Vec2::ZERO,
+            pause_left: 0.0,
+            phase: 0.0,
+        }
+    }
+
+    /// Feet position (NED) and heading.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            position: self.xy.extend(-self.ground),
+            yaw: self.yaw,
+            pitch: 0.0,
+            roll: 0.0,
+        }
+    }
+
+    /// Whether the person is standing at a waypoint.
+    pub fn paused(&self) -> bool {
+        self.pause_left > 0.0
+    }
+
+    /// Walks for `dt` seconds.
+    pub fn step(&mut self, world: &World, dt: f32) {
+        if self.pause_left > 0.0 {
+            self.pause_left -= dt;
+            return;
+        }
+        let goal = world.route.waypoints[self.target] + self.offset;
+        let to_goal = goal - self.xy;
+        if to_goal.length() < ARRIVE_RADIUS {
+            self.next_target(world);
+            return;
+        }
+        let want = to_goal.y.atan2(to_goal.x);
+        let max_turn = world.person.turn_rate * dt;
+        let err = wrap_angle(want - self.yaw);
+        self.yaw = wrap_angle(self.yaw + err.clamp(-max_turn, max_turn));
+        // Slow down while facing away from the goal: turns happen nearly in
+        // place, so the walked path stays close to the route.
+        let facing = wrap_angle(want - self.yaw).cos().max(0.0);
+        let v = self.speed * facing * facing;
+        let step = v * dt;
+        self.xy += Vec2::from_angle(self.yaw) * step;
+        self.phase = (self.phase + step / STRIDE * std::f32::consts::TAU) % std::f32::consts::TAU;
+        self.ground = world.ground_height(self.xy.x, self.xy.y);
+    }
+
+    fn next_target(&mut self, world: &World) {
+        let n = world.route.waypoints.len();
+        match world.route.mode {
+            RouteMode::Loop => self.target = (self.target + 1) % n,
+            RouteMode::PingPong => {
+                let next = self.target as i32 + self.direction;
+                if next < 0 || next >= n as i32 {
+                    self.direction = -self.direction;
+                }
+                self.target = (self.target as i32 + self.direction) as usize;
+            }
+        }
+        let spec = &world.person;
+        let d = spec.detour;
+        self.offset = if d > 0.0 {
+            Vec2::new(self.rng.gen_range(-d..=d), self.rng.gen_range(-d..=d)).clamp_length_max(d)
+        } else {
+            Vec2::ZERO
+        };
+        if self.rng.gen_bool(spec.pause_probability as f64) {
+            self.pause_left = self
+                .rng
+                .gen_range(spec.pause_duration[0]..=spec.pause_duration[1]);
+        }
+    }
+
+    /// The body's solids (legs, torso, arms, head) and what each wears.
+    pub fn body(&self) -> [(Shape, Part); 6] {
+        let feet = self.xy.extend(-self.ground);
+        let fwd = Vec2::from_angle(self.yaw).extend(0.0);
+        let right = Vec3::new(-fwd.y, fwd.x, 0.0);
+        let up = Vec3::NEG_Z;
+        let swing = self.phase.sin();
+        let at = |h: f32, side: f32, ahead: f32| feet + up * h + right * side + fwd * ahead;
+        let capsule = |a: Vec3, b: Vec3, radius: f32| Shape::Capsule(Capsule { a, b, radius });
+        [
+            (
+                capsule(at(0.9, -0.1, 0.0), at(0.08, -0.1, 0.25 * swing), 0.08),
+                Part::Trousers,
+            ),
+            (
+                capsule(at(0.9, 0.1, 0.0), at(0.08, 0.1, -0.25 * swing), 0.08),
+                Part::Trousers,
+            ),
+            (
+                capsule(at(0.95, 0.0, 0.0), at(1.38, 0.0, 0.0), 0.17),
+                Part::Shirt,
+            ),
+            (
+                capsule(at(1.42, -0.23, 0.0), at(0.8, -0.25, -0.2 * swing), 0.05),
+                Part::Shirt,
+            ),
+            (
+                capsule(at(1.42, 0.23, 0.0), at(0.8, 0.25, 0.2 * swing), 0.05),
+                Part::Skin,
+            ),
+            (
+                Shape::Sphere(Sphere {
+                    center: at(1.64, 0.0, 0.0),
+                    radius: 0.11,
+                }),
+                Part::Skin,
+            ),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn walks_at_the_drawn_speed_within_range() {
+        let w = World::load("hallway").unwrap();
+        for seed in 0..20 {
+            let p = Person::new(&w, seed);
+            assert!(p.speed >= 1.0 && p.speed <= 1.4, "{}", p.speed);
+        }
+        let speeds: Vec<f32> = (0..5).map(|s| Person::new(&w, s).speed).collect();
+        assert!(
+            speeds.windows(2).any(|p| p[0] != p[1]),
+            "speed varies per seed"
+        );
+    }
+
+    #[test]
+    fn hallway_person_reaches_both_ends() {
+        let w = World::load("hallway").unwrap();
+        let mut p = Person::new(&w, 3);
+        let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+        for _ in 0..(200.0 / 0.01) as usize {
+            p.step(&w, 0.01);
+            lo = lo.min(p.xy.x);
+            hi = hi.max(p.xy.x);
+        }
+        assert!(lo < 3.0 && hi > 37.0, "walked x in [{lo}, {hi}]");
+    }
+
+    #[test]
+    fn turn_rate_is_bounded() {
+        let w = World::load("simple").unwrap();
+        let mut p = Person::new(&w, 9);
+        let dt = 0.01;
+        for _ in 0..5000 {
+            let before = p.yaw;
+            p.step(&w, dt);
+            assert!(wrap_angle(p.yaw - before).abs() <= w.person.turn_rate * dt + 1e-5);
+        }
+    }
+
+    #[test]
+    fn feet_follow_the_stair() {
+        let w = World::load("simple").unwrap();
+        let mut p = Person::new(&w, 1);
+        let mut max_ground: f32 = 0.0;
+        for _ in 0..(120.0 / 0.01) as usize {
+            p.step(&w, 0.01);
+            assert_eq!(p.ground, w.ground_height(p.xy.x, p.xy.y));
+            max_ground = max_ground.max(p.ground);
+            let top = p.body()[5].0;
+            if let Shape::Sphere(s) = top {
+                assert!((-(s.center.z - s.radius) - p.ground - HEIGHT).abs() < 1e-4);
+            }
+        }
+        assert!(
+            (max_ground - 0.68).abs() < 1e-5,
+            "climbed to the platform: {max_ground}"
+        );
+    }
+}
