@@ -17,6 +17,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// One picture of a world: the drone's depth, scene and segmentation
+    /// images above a top-down map.
+    Preview(cmd::preview::PreviewArgs),
     /// Benchmarks, each printing one JSON object with `--json`.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -25,6 +28,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Preview(a) => cmd::preview::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {

@@ -1,1 +1,13 @@
 //! Visualisation: previews, maps, recordings, plots.
+//!
+//! [`map`] draws the top-down map of a world (reused per frame by
+//! recordings, with trails); [`images`] turns camera images into RGB;
+//! [`preview`] puts them side by side.
+
+pub mod draw;
+pub mod images;
+pub mod map;
+pub mod preview;
+
+pub use map::{draw_map, MapView};
+pub use preview::preview;

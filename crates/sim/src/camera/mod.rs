@@ -181,10 +181,12 @@ fn shade(item: &SceneItem, p: Vec3, eye: Vec3, light: &Light) -> [u8; 3] {
     };
     let lambert = (-normal.dot(light.direction)).max(0.0);
     // Faces turned away from the light still show their shape a little.
-    let back = (normal.dot(light.direction)).max(0.0) * 0.15;
+    let back = (normal.dot(light.direction)).max(0.0) * 0.1;
     let mut k = light.ambient + (1.0 - light.ambient) * lambert - back * light.ambient;
     if item.checker > 0.0 {
-        let q = (p / item.checker).floor();
+        // Squares on the surface's own two axes (the normal's coordinate is
+        // constant there up to rounding, so it must not pick the square).
+        let q = (p / item.checker).floor() * (Vec3::ONE - normal.abs());
         if (q.x + q.y + q.z) as i64 % 2 != 0 {
             k *= 0.85;
         }

@@ -189,7 +189,7 @@ pub struct LightFile {
     /// slightly to the south-east).
     #[serde(default = "default_light_direction")]
     pub direction: [f32; 3],
-    /// Fraction of the colour lit without the light (default 0.35).
+    /// Fraction of the colour lit without the light (default 0.45).
     #[serde(default = "default_ambient")]
     pub ambient: f32,
 }
@@ -207,5 +207,5 @@ fn default_light_direction() -> [f32; 3] {
     [0.3, 0.5, 1.0]
 }
 fn default_ambient() -> f32 {
-    0.35
+    0.45
 }
