@@ -23,7 +23,10 @@ pub struct ServoConfig {
     /// Vertical offset of the box centre (normalised) beyond which it climbs
     /// or descends.
     pub vertical_deadband: f32,
-    /// Box height (fraction of the image) above which it creeps.
+    /// Box height (fraction of the image) above which the person is about
+    /// to walk into the drone: it turns away.
+    pub too_close_box_height: f32,
+    /// Box height above which it weaves at the slowest speed.
     pub near_box_height: f32,
     /// Box height below which it flies at full speed.
     pub far_box_height: f32,
@@ -36,7 +39,8 @@ impl Default for ServoConfig {
         Self {
             yaw_gain: 300.0,
             vertical_deadband: 0.12,
-            near_box_height: 0.55,
+            too_close_box_height: 0.7,
+            near_box_height: 0.45,
             far_box_height: 0.3,
             obstacle_distance: 1.5,
         }
@@ -114,26 +118,26 @@ impl Policy for ServoPolicy {
         let c = &self.cfg;
         let bbox = info.detection.as_ref().map(|d| d.bbox);
         let (left, ahead, right) = self.depth_ahead(obs, bbox);
+        let open_side = if left > right { -1.0 } else { 1.0 };
         let want = match &info.detection {
             Some(d) => {
                 let (cx, cy) = d.centre();
                 let (ex, ey) = (cx - 0.5, cy - 0.5);
                 self.last_side = if ex >= 0.0 { 1.0 } else { -1.0 };
                 let box_h = d.bbox[3] - d.bbox[1];
-                let mut forward = if box_h > c.near_box_height {
-                    0.25
+                // Every action moves forward, so the drone cannot hold still:
+                // close to the person it weaves at the slowest speed, and
+                // when the person is about to walk into it, it turns away.
+                let (forward, yaw) = if box_h > c.too_close_box_height {
+                    let away = if ex.abs() < 0.05 { open_side } else { -ex.signum() };
+                    (0.25, 60.0 * away)
+                } else if box_h > c.near_box_height || ahead < c.obstacle_distance {
+                    (0.25, 60.0 * self.last_side)
                 } else if box_h > c.far_box_height {
-                    1.0
+                    (1.0, (c.yaw_gain * ex).clamp(-30.0, 30.0))
                 } else {
-                    2.0
+                    (2.0, (c.yaw_gain * ex).clamp(-30.0, 30.0))
                 };
-                let mut yaw = (c.yaw_gain * ex).clamp(-60.0, 60.0);
-                if ahead < c.obstacle_distance {
-                    forward = 0.25;
-                    if ex.abs() < 0.1 {
-                        yaw = if left > right { -60.0 } else { 60.0 };
-                    }
-                }
                 // The box centre sits at the person's waist; steer altitude
                 // only for large offsets so the drone does not sink to it.
                 let vertical = if ey > c.vertical_deadband {
@@ -143,28 +147,13 @@ impl Policy for ServoPolicy {
                 } else {
                     0.0
                 };
-                VelocityCommand {
-                    forward,
-                    vertical,
-                    yaw_rate: yaw.to_radians(),
-                }
+                VelocityCommand { forward, vertical, yaw_rate: f32::to_radians(yaw) }
             }
             None => {
-                // Search: turn (slowly moving) toward where the person was.
-                let yaw = if ahead < c.obstacle_distance && (left - right).abs() > 0.5 {
-                    if left > right {
-                        -60.0
-                    } else {
-                        60.0
-                    }
-                } else {
-                    60.0 * self.last_side
-                };
-                VelocityCommand {
-                    forward: 0.25,
-                    vertical: 0.0,
-                    yaw_rate: f32::to_radians(yaw),
-                }
+                // Search: turn (slowly moving) toward where the person was,
+                // or away from an obstacle ahead.
+                let side = if ahead < c.obstacle_distance { open_side } else { self.last_side };
+                VelocityCommand { forward: 0.25, vertical: 0.0, yaw_rate: f32::to_radians(60.0 * side) }
             }
         };
         self.nearest_action(want)
