@@ -15,10 +15,6 @@ use glam::{Vec2, Vec3};
 use parry3d::math::Pose as PPose;
 use parry3d::shape::SharedShape;
 
-/// Upper bound on how fast any point of the person's limbs moves relative to
-/// the feet, m/s (leg and arm swing); used to skip contact queries safely.
-const LIMB_SPEED: f32 = 2.5;
-
 /// A named thing in the scene with its segmentation id and pose (what
 /// AirSim's `simListSceneObjects` / `simGetObjectPose` report).
 #[derive(Clone, Debug, PartialEq)]
@@ -228,15 +224,7 @@ impl EmbeddedSim {
     }
 
     fn substep(&mut self, dt: f32) {
-        let before = self.person.body();
-        self.person.step(&self.world, dt);
-        let after = self.person.body();
-        let person_moved = before
-            .iter()
-            .zip(&after)
-            .map(|((a, _), (b, _))| shape_anchor_shift(a, b))
-            .fold(0.0, f32::max)
-            + LIMB_SPEED * dt;
+        let person_moved = self.step_person(dt);
         self.steps += 1;
         if self.collision.has_collided {
             return;
@@ -257,6 +245,16 @@ impl EmbeddedSim {
         self.person_margin -= moved + person_moved;
         self.check_world();
         self.check_person();
+    }
+
+    /// Walks the person for `dt`; returns an upper bound on how far any point
+    /// of its body moved (used to skip contact queries safely).
+    fn step_person(&mut self, dt: f32) -> f32 {
+        let (xy, ground) = (self.person.xy, self.person.ground);
+        self.person.step(&self.world, dt);
+        (self.person.xy - xy).length()
+            + (self.person.ground - ground).abs()
+            + self.person.limb_speed_bound(&self.world) * dt
     }
 
     fn hit(&mut self, object_id: u8) {
@@ -400,16 +398,6 @@ impl EmbeddedSim {
     }
 }
 
-/// How far a body part's reference points moved between two poses.
-fn shape_anchor_shift(a: &Shape, b: &Shape) -> f32 {
-    match (a, b) {
-        (Shape::Capsule(x), Shape::Capsule(y)) => (x.a - y.a).length().max((x.b - y.b).length()),
-        (Shape::Sphere(x), Shape::Sphere(y)) => (x.center - y.center).length(),
-        (Shape::Box(x), Shape::Box(y)) => (x.min - y.min).length().max((x.max - y.max).length()),
-        _ => f32::INFINITY,
-    }
-}
-
 impl Simulator for EmbeddedSim {
     fn reset(&mut self, seed: u64) -> SimResult<()> {
         // A person start with a clear spawn point behind it; seeds whose
@@ -459,8 +447,7 @@ impl Simulator for EmbeddedSim {
             self.drone.velocity = Vec3::new(0.0, 0.0, -self.config.takeoff_speed);
             self.world_margin -= climb;
             self.person_margin -= climb;
-            self.person.step(&self.world, dt);
-            self.person_margin -= LIMB_SPEED * dt + self.person.speed * dt + 0.2;
+            self.person_margin -= self.step_person(dt);
             self.steps += 1;
             // The floor is where it starts from: it does not count.
             self.landed = self.drone.position.z > -self.config.drone_radius - 0.02;

@@ -100,6 +100,14 @@ impl Person {
         self.pause_left > 0.0
     }
 
+    /// Upper bound on how fast any point of the body moves relative to the
+    /// feet, m/s: leg and arm swing (at most 0.25 m of swing over a stride
+    /// phase turning at `2 pi speed / STRIDE`) plus turning (no body point is
+    /// more than 0.4 m from the vertical axis).
+    pub fn limb_speed_bound(&self, world: &World) -> f32 {
+        0.25 * std::f32::consts::TAU * self.speed / STRIDE + 0.4 * world.person.turn_rate
+    }
+
     /// Walks for `dt` seconds.
     pub fn step(&mut self, world: &World, dt: f32) {
         if self.pause_left > 0.0 {

@@ -308,3 +308,70 @@ fn bad_config_is_an_error_not_a_panic() {
     let cfg: Result<SimConfig, _> = toml::from_str("physics_hz = 50\nwidht = 3");
     assert!(cfg.unwrap_err().to_string().contains("widht"));
 }
+
+/// Whether the drone's sphere touches anything, asked of parry directly.
+fn touches(s: &EmbeddedSim) -> bool {
+    let d = s.drone_state().pose.position;
+    let r = s.config().drone_radius;
+    if -d.z - r <= 0.0 || d.z + s.world().size.z - r <= 0.0 {
+        return true;
+    }
+    let ball = Shape::Sphere(geometry::Sphere {
+        center: d,
+        radius: r,
+    });
+    let (bp, bs) = ball.to_parry();
+    let solids = s
+        .world()
+        .boxes
+        .iter()
+        .map(|b| Shape::Box(b.shape))
+        .chain(s.person_shapes());
+    solids.into_iter().any(|sh| {
+        let (p, shape) = sh.to_parry();
+        parry3d::query::intersection_test(&bp, bs.as_ref(), &p, shape.as_ref())
+            .unwrap()
+            .intersecting
+    })
+}
+
+#[test]
+fn collisions_are_flagged_at_the_first_touching_physics_step() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut s = sim("tiny");
+    let mut collisions = 0;
+    for seed in 0..12 {
+        s.reset(seed).unwrap();
+        s.takeoff().unwrap();
+        for _ in 0..120 {
+            let cmd = VelocityCommand {
+                forward: rng.gen_range(0.0..2.0),
+                vertical: rng.gen_range(-0.6..0.6),
+                yaw_rate: rng.gen_range(-1.2..1.2),
+            };
+            s.set_command(cmd);
+            for _ in 0..25 {
+                s.step_physics(0.01);
+                // Flagged exactly when parry says the sphere touches something.
+                assert_eq!(
+                    s.collision().has_collided,
+                    touches(&s),
+                    "seed {seed} t={}",
+                    s.time()
+                );
+                if s.collision().has_collided {
+                    break;
+                }
+            }
+            if s.collision().has_collided {
+                collisions += 1;
+                break;
+            }
+        }
+    }
+    assert!(
+        collisions >= 6,
+        "random flight in a short corridor crashes often: {collisions}"
+    );
+}
