@@ -2,6 +2,7 @@
 //! image types by ray casting ([`raycast`]), with buffers reused between
 //! frames.
 
+mod lanes;
 pub mod raycast;
 
 use crate::api::{CameraSpec, Image};

@@ -12,8 +12,7 @@
 use crate::geometry::Shape;
 use glam::Vec3;
 
-/// Rays per batch: one 4x4 tile.
-pub const LANES: usize = 16;
+use super::lanes::{F, LANES, M};
 const TILE: usize = 4;
 /// Pixel index value meaning "no hit".
 pub const NO_HIT: u16 = u16::MAX;
@@ -423,23 +422,6 @@ fn box_rect(min: Vec3, max: Vec3, cam: &dyn Fn(Vec3) -> Vec3) -> Option<((f32, f
     any.then_some((u, v))
 }
 
-#[inline(always)]
-fn fmin(a: f32, b: f32) -> f32 {
-    if a < b {
-        a
-    } else {
-        b
-    }
-}
-#[inline(always)]
-fn fmax(a: f32, b: f32) -> f32 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-
 /// Output of one frame: ray length and geometry index per pixel, row-major.
 pub struct Hits<'a> {
     pub t: &'a mut [f32],
@@ -494,19 +476,15 @@ fn cast_generic(scene: &Prepared, rays: &Rays, yaw: f32, max_range: f32, out: Hi
     for ty in 0..rays.tiles_y {
         for tx in 0..rays.tiles_x {
             let b = &rays.dirs[ty * rays.tiles_x + tx];
-            let mut d = [[0.0f32; LANES]; 3];
-            let mut inv = [[0.0f32; LANES]; 3];
-            for l in 0..LANES {
-                d[0][l] = c * b[0][l] - s * b[1][l];
-                d[1][l] = s * b[0][l] + c * b[1][l];
-                d[2][l] = b[2][l];
-                inv[0][l] = 1.0 / d[0][l];
-                inv[1][l] = 1.0 / d[1][l];
-                inv[2][l] = 1.0 / d[2][l];
-            }
+            let d = [
+                c * F(b[0]) - s * F(b[1]),
+                s * F(b[0]) + c * F(b[1]),
+                F(b[2]),
+            ];
+            let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
             let mut best = Best {
-                t: [max_range; LANES],
-                i: [NO_HIT; LANES],
+                t: F::splat(max_range),
+                i: [NO_HIT as u32; LANES],
             };
             let (txu, tyu) = (tx as u16, ty as u16);
             for p in scene.planes.iter().filter(|p| p.rect.covers(txu, tyu)) {
@@ -524,8 +502,8 @@ fn cast_generic(scene: &Prepared, rays: &Rays, yaw: f32, max_range: f32, out: Hi
             for l in 0..LANES {
                 let (i, j) = (tx * TILE + l % TILE, ty * TILE + l / TILE);
                 if i < rays.width && j < rays.height {
-                    out.t[j * rays.width + i] = best.t[l];
-                    out.idx[j * rays.width + i] = best.i[l];
+                    out.t[j * rays.width + i] = best.t.0[l];
+                    out.idx[j * rays.width + i] = best.i[l] as u16;
                 }
             }
         }
@@ -533,89 +511,84 @@ fn cast_generic(scene: &Prepared, rays: &Rays, yaw: f32, max_range: f32, out: Hi
 }
 
 /// Three direction components (or their inverses) per lane.
-type Dirs = [[f32; LANES]; 3];
+type Dirs = [F; 3];
 
 /// Nearest hit so far per lane: distance and geometry index.
 struct Best {
-    t: [f32; LANES],
-    i: [u16; LANES],
+    t: F,
+    i: [u32; LANES],
 }
 
+impl Best {
+    /// Keeps `t` (a miss is infinity) where it is nearer than the best so far.
+    #[inline(always)]
+    fn keep(&mut self, t: F, idx: u16) {
+        let better = t.lt(self.t);
+        self.t = F::select(better, t, self.t);
+        self.i = better.select_u32([idx as u32; LANES], self.i);
+    }
+}
+
+/// `t` where `hit`, else infinity.
 #[inline(always)]
-fn keep(t: f32, hit: bool, idx: u16, best_t: &mut f32, best_i: &mut u16) {
-    let better = hit & (t < *best_t);
-    *best_t = if better { t } else { *best_t };
-    *best_i = if better { idx } else { *best_i };
+fn or_miss(hit: M, t: F) -> F {
+    F::select(hit, t, F::splat(f32::INFINITY))
 }
 
 #[inline(always)]
 fn plane_lanes(p: &PPlane, inv: &Dirs, best: &mut Best) {
-    for l in 0..LANES {
-        let t = p.dz * inv[2][l];
-        keep(t, t >= 0.0, p.idx, &mut best.t[l], &mut best.i[l]);
-    }
+    let t = p.dz * inv[2];
+    best.keep(or_miss(t.ge(F::splat(0.0)), t), p.idx);
 }
 
 #[inline(always)]
 fn box_lanes(p: &PBox, inv: &Dirs, best: &mut Best) {
-    for l in 0..LANES {
-        let (x1, x2) = (p.lo[0] * inv[0][l], p.hi[0] * inv[0][l]);
-        let (y1, y2) = (p.lo[1] * inv[1][l], p.hi[1] * inv[1][l]);
-        let (z1, z2) = (p.lo[2] * inv[2][l], p.hi[2] * inv[2][l]);
-        let tmin = fmax(fmax(fmin(x1, x2), fmin(y1, y2)), fmin(z1, z2));
-        let tmax = fmin(fmin(fmax(x1, x2), fmax(y1, y2)), fmax(z1, z2));
-        let t = fmax(tmin, 0.0);
-        keep(t, tmax >= t, p.idx, &mut best.t[l], &mut best.i[l]);
-    }
+    let (x1, x2) = (p.lo[0] * inv[0], p.hi[0] * inv[0]);
+    let (y1, y2) = (p.lo[1] * inv[1], p.hi[1] * inv[1]);
+    let (z1, z2) = (p.lo[2] * inv[2], p.hi[2] * inv[2]);
+    let tmin = x1.min(x2).max(y1.min(y2)).max(z1.min(z2));
+    let tmax = x1.max(x2).min(y1.max(y2)).min(z1.max(z2));
+    let t = tmin.max(F::splat(0.0));
+    best.keep(or_miss(tmax.ge(t), t), p.idx);
+}
+
+/// Entry distance of unit rays into a sphere, given `b = dot(o - c, d)` and
+/// `cc = |o - c|^2 - r^2`; infinity for a miss, 0 from inside.
+#[inline(always)]
+fn sphere_entry(b: F, cc: f32) -> F {
+    let disc = b * b - cc;
+    let t = -b - disc.max(F::splat(0.0)).sqrt();
+    let t = if cc < 0.0 { F::splat(0.0) } else { t };
+    or_miss(disc.ge(F::splat(0.0)) & t.ge(F::splat(0.0)), t)
+}
+
+#[inline(always)]
+fn dot(v: &[f32; 3], d: &Dirs) -> F {
+    v[0] * d[0] + v[1] * d[1] + v[2] * d[2]
 }
 
 #[inline(always)]
 fn sphere_lanes(p: &PSphere, d: &Dirs, best: &mut Best) {
-    for l in 0..LANES {
-        let b = p.oc[0] * d[0][l] + p.oc[1] * d[1][l] + p.oc[2] * d[2][l];
-        let disc = b * b - p.cc;
-        let t = -b - fmax(disc, 0.0).sqrt();
-        let t = if p.cc < 0.0 { 0.0 } else { t };
-        keep(
-            t,
-            (disc >= 0.0) & (t >= 0.0),
-            p.idx,
-            &mut best.t[l],
-            &mut best.i[l],
-        );
-    }
+    best.keep(sphere_entry(dot(&p.oc, d), p.cc), p.idx);
 }
 
 #[inline(always)]
 fn capsule_lanes(p: &PCapsule, d: &Dirs, best: &mut Best) {
-    for l in 0..LANES {
-        let (dx, dy, dz) = (d[0][l], d[1][l], d[2][l]);
-        let bard = p.ba[0] * dx + p.ba[1] * dy + p.ba[2] * dz;
-        let rdoa = p.oa[0] * dx + p.oa[1] * dy + p.oa[2] * dz;
-        let rdob = p.ob[0] * dx + p.ob[1] * dy + p.ob[2] * dz;
-        // Lateral surface of the cylinder, between the end caps.
-        let a = p.baba - bard * bard;
-        let b = p.baba * rdoa - p.baoa * bard;
-        let h = b * b - a * p.cyl_c;
-        let tc = (-b - fmax(h, 0.0).sqrt()) / a;
-        let y = p.baoa + tc * bard;
-        let cyl = (h >= 0.0) & (y > 0.0) & (y < p.baba) & (tc >= 0.0);
-        let mut t = if cyl { tc } else { f32::INFINITY };
-        // The two end spheres.
-        let disc_a = rdoa * rdoa - p.oaoa_r2;
-        let ta = -rdoa - fmax(disc_a, 0.0).sqrt();
-        t = if (disc_a >= 0.0) & (ta >= 0.0) {
-            fmin(t, ta)
-        } else {
-            t
-        };
-        let disc_b = rdob * rdob - p.obob_r2;
-        let tb = -rdob - fmax(disc_b, 0.0).sqrt();
-        t = if (disc_b >= 0.0) & (tb >= 0.0) {
-            fmin(t, tb)
-        } else {
-            t
-        };
-        keep(t, t < f32::INFINITY, p.idx, &mut best.t[l], &mut best.i[l]);
-    }
+    let bard = dot(&p.ba, d);
+    let rdoa = dot(&p.oa, d);
+    let rdob = dot(&p.ob, d);
+    // Lateral surface of the cylinder, between the end caps.
+    let a = p.baba - bard * bard;
+    let b = p.baba * rdoa - p.baoa * bard;
+    let h = b * b - a * p.cyl_c;
+    let tc = (-b - h.max(F::splat(0.0)).sqrt()) / a;
+    let y = p.baoa + tc * bard;
+    let zero = F::splat(0.0);
+    let cyl = h.ge(zero) & y.gt(zero) & y.lt(F::splat(p.baba)) & tc.ge(zero);
+    let t = or_miss(cyl, tc);
+    // The two end spheres.
+    let t = t
+        .min(sphere_entry(rdoa, p.oaoa_r2))
+        .min(sphere_entry(rdob, p.obob_r2));
+    best.keep(t, p.idx);
 }
