@@ -134,13 +134,15 @@ impl Camera {
 
     /// Segmentation id per pixel (0 where nothing is hit).
     pub fn segmentation(&self, items: &[SceneItem]) -> Image<u8> {
+        // Ids by item index, with 0 last for NO_HIT (indices clamp onto it).
+        let mut lut: Vec<u8> = items.iter().map(|i| i.seg).collect();
+        let none = lut.len();
+        lut.push(0);
+        let lut: &[u8] = &lut;
         let mut img = self.image::<u8>(1);
-        for (o, &i) in img.data.iter_mut().zip(&self.idx) {
-            *o = if i == NO_HIT {
-                0
-            } else {
-                items[i as usize].seg
-            };
+        let out: &mut [u8] = &mut img.data;
+        for (o, &i) in out.iter_mut().zip(self.idx.iter()) {
+            *o = lut[(i as usize).min(none)];
         }
         img
     }

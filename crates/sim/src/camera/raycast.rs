@@ -499,11 +499,16 @@ fn cast_generic(scene: &Prepared, rays: &Rays, yaw: f32, max_range: f32, out: Hi
             for p in scene.capsules.iter().filter(|p| p.rect.covers(txu, tyu)) {
                 capsule_lanes(p, &d, &mut best);
             }
-            for l in 0..LANES {
-                let (i, j) = (tx * TILE + l % TILE, ty * TILE + l / TILE);
-                if i < rays.width && j < rays.height {
-                    out.t[j * rays.width + i] = best.t.0[l];
-                    out.idx[j * rays.width + i] = best.i[l] as u16;
+            // Row r of the tile is lanes 4r..4r+4; copy what lies in the image.
+            let (x0, cols) = (tx * TILE, TILE.min(rays.width - tx * TILE));
+            for r in 0..TILE.min(rays.height - ty * TILE) {
+                let at = (ty * TILE + r) * rays.width + x0;
+                out.t[at..at + cols].copy_from_slice(&best.t.0[r * TILE..r * TILE + cols]);
+                for (o, &i) in out.idx[at..at + cols]
+                    .iter_mut()
+                    .zip(&best.i[r * TILE..r * TILE + cols])
+                {
+                    *o = i as u16;
                 }
             }
         }
