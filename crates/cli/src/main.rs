@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand};
 mod cmd;
 
 #[derive(Parser)]
-#[command(name = "skyfollow", version, about = "Train camera-only drones to follow a person without crashing.")]
+#[command(
+    name = "skyfollow",
+    version,
+    about = "Train camera-only drones to follow a person without crashing."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

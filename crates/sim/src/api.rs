@@ -80,7 +80,12 @@ pub struct Image<T> {
 
 impl<T: Copy + Default> Image<T> {
     pub fn new(width: usize, height: usize, channels: usize) -> Self {
-        Self { width, height, channels, data: vec![T::default(); width * height * channels] }
+        Self {
+            width,
+            height,
+            channels,
+            data: vec![T::default(); width * height * channels],
+        }
     }
     /// Value at column `x`, row `y`, channel `c`.
     #[inline]

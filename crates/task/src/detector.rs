@@ -21,7 +21,10 @@ pub struct Detection {
 impl Detection {
     /// Box centre, normalised coordinates.
     pub fn centre(&self) -> (f32, f32) {
-        ((self.bbox[0] + self.bbox[2]) * 0.5, (self.bbox[1] + self.bbox[3]) * 0.5)
+        (
+            (self.bbox[0] + self.bbox[2]) * 0.5,
+            (self.bbox[1] + self.bbox[3]) * 0.5,
+        )
     }
     /// Box area, as a fraction of the image.
     pub fn area(&self) -> f32 {
@@ -40,7 +43,11 @@ pub fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
     let inter = ix * iy;
     let area = |r: &[f32; 4]| (r[2] - r[0]).max(0.0) * (r[3] - r[1]).max(0.0);
     let union = area(a) + area(b) - inter;
-    if union <= 0.0 { 0.0 } else { inter / union }
+    if union <= 0.0 {
+        0.0
+    } else {
+        inter / union
+    }
 }
 
 /// Why a detector could not run.

@@ -3,4 +3,4 @@
 
 pub mod detector;
 
-pub use detector::{Detection, DetectError, Detector};
+pub use detector::{DetectError, Detection, Detector};
