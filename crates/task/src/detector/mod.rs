@@ -6,6 +6,9 @@
 
 use skyfollow_sim::{Frame, ImageType};
 
+mod ground_truth;
+pub use ground_truth::{GroundTruthConfig, GroundTruthDetector, NoiseConfig};
+
 /// One detected object.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Detection {
@@ -70,4 +73,19 @@ pub trait Detector {
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>, DetectError>;
     /// Called at each episode start with the episode's seed.
     fn reset(&mut self, _seed: u64) {}
+}
+
+impl<D: Detector + ?Sized> Detector for Box<D> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn required_images(&self) -> &[ImageType] {
+        (**self).required_images()
+    }
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>, DetectError> {
+        (**self).detect(frame)
+    }
+    fn reset(&mut self, seed: u64) {
+        (**self).reset(seed)
+    }
 }
