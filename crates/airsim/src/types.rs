@@ -183,7 +183,9 @@ pub struct GeoPoint {
 #[serde(default)]
 pub struct YawMode {
     pub is_rate: bool,
-    pub yaw_or_rate: f32,
+    /// f64 so that a yaw rate in rad/s (f32) survives the trip through
+    /// degrees bit for bit.
+    pub yaw_or_rate: f64,
 }
 
 impl Default for YawMode {

@@ -34,6 +34,11 @@ impl Connection {
         &self.peer
     }
 
+    /// Whether the incoming stream is broken beyond repair.
+    pub fn stream_failed(&self) -> bool {
+        self.decoder.is_failed()
+    }
+
     /// Sends already-encoded bytes.
     pub fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), RpcError> {
         self.stream.write_all(bytes).map_err(|source| RpcError::Io {

@@ -39,6 +39,11 @@ impl Decoder {
         self.buf.extend_from_slice(bytes);
     }
 
+    /// Whether the stream is broken (no further message can be read).
+    pub fn is_failed(&self) -> bool {
+        self.failed.is_some()
+    }
+
     /// Bytes received but not yet returned as messages.
     pub fn buffered(&self) -> usize {
         self.buf.len() - self.start
@@ -48,7 +53,7 @@ impl Decoder {
     ///
     /// An error in the msgpack encoding or the limits fails the stream; a
     /// message that is valid msgpack but not a valid RPC message is returned
-    /// as `Err(Malformed)` and the stream goes on (its bytes are consumed).
+    /// as `Err(InvalidMessage)` and the stream goes on (its bytes are consumed).
     pub fn next_message(&mut self) -> Result<Option<Message>, RpcError> {
         if let Some(why) = &self.failed {
             return Err(RpcError::Malformed(format!("stream already failed: {why}")));

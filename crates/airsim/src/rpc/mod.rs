@@ -52,8 +52,13 @@ pub enum RpcError {
         #[source]
         source: std::io::Error,
     },
+    /// The byte stream is broken (not msgpack): the connection is lost.
     #[error("malformed msgpack-RPC frame: {0}")]
     Malformed(String),
+    /// A well-formed msgpack value that is not a valid RPC message; the
+    /// stream goes on. `id` is the request's msgid when it could be read.
+    #[error("invalid msgpack-RPC message: {detail}")]
+    InvalidMessage { id: Option<u32>, detail: String },
     #[error("message too large: {size} bytes (or entries) exceeds the limit of {limit}")]
     TooLarge { size: usize, limit: usize },
     #[error("message nested deeper than the limit of {limit} arrays/maps")]
@@ -72,7 +77,10 @@ impl RpcError {
     /// Whether the connection is unusable after this error (as opposed to one
     /// call failing on a healthy connection).
     pub fn is_fatal(&self) -> bool {
-        !matches!(self, RpcError::Remote { .. } | RpcError::BadResult { .. })
+        !matches!(
+            self,
+            RpcError::Remote { .. } | RpcError::BadResult { .. } | RpcError::InvalidMessage { .. }
+        )
     }
 }
 
@@ -142,6 +150,20 @@ impl Message {
 
     /// Parses a decoded msgpack value as a message.
     pub fn from_value(value: Value) -> Result<Message, RpcError> {
+        let id = match &value {
+            Value::Array(a) => a
+                .get(1)
+                .and_then(Value::as_u64)
+                .and_then(|n| u32::try_from(n).ok()),
+            _ => None,
+        };
+        Self::parse(value).map_err(|e| match e {
+            RpcError::Malformed(detail) => RpcError::InvalidMessage { id, detail },
+            e => e,
+        })
+    }
+
+    fn parse(value: Value) -> Result<Message, RpcError> {
         let bad = |what: &str| RpcError::Malformed(what.to_string());
         let Value::Array(items) = value else {
             return Err(bad(&format!("expected an array, got {}", kind(&value))));
@@ -256,11 +278,21 @@ pub fn from_value<T: DeserializeOwned>(value: Value) -> Result<T, String> {
 /// Encodes a successful response whose result is serialised straight into
 /// the output (no intermediate value tree: image responses are large).
 pub fn encode_result<T: Serialize + ?Sized>(id: u32, result: &T, out: &mut Vec<u8>) {
+    write_result_header(id, out);
+    rmp_serde::encode::write_named(out, result).expect("AirSim types always serialise");
+}
+
+/// Encodes a successful response around an already-encoded result.
+pub fn encode_result_raw(id: u32, result: &[u8], out: &mut Vec<u8>) {
+    write_result_header(id, out);
+    out.extend_from_slice(result);
+}
+
+fn write_result_header(id: u32, out: &mut Vec<u8>) {
     rmp::encode::write_array_len(out, 4).expect("Vec write");
     rmp::encode::write_uint(out, RESPONSE).expect("Vec write");
     rmp::encode::write_uint(out, id as u64).expect("Vec write");
     rmp::encode::write_nil(out).expect("Vec write");
-    rmp_serde::encode::write_named(out, result).expect("AirSim types always serialise");
 }
 
 #[cfg(test)]

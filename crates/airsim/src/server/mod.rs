@@ -1,0 +1,276 @@
+//! `skyfollow serve`: the embedded simulator behind AirSim's RPC API, so that
+//! AirSim scripts and the official Python client fly in skyfollow's worlds.
+//!
+//! One thread per connection; all share one world behind a mutex.
+//!
+//! Time: when not paused, the world advances in real time (a clock thread
+//! steps it every 10 ms by the wall time elapsed), as a real AirSim does.
+//! `simPause(true)` freezes it; `simContinueForTime(s)` then advances exactly
+//! `s` simulated seconds before answering and leaves the world paused, so
+//! lock-step clients are deterministic and run faster than real time.
+//! `simContinueForFrames(n)` advances `n` physics steps. `takeoff` is
+//! executed at once (a kinematic climb), paused or not.
+//!
+//! Moves (`moveByVelocity*`, `rotateByYawRate`, `land`) are answered when the
+//! motion ends (its duration passed in simulated time) or when another move
+//! replaces it; the connection keeps serving other calls meanwhile, as the
+//! `*Async` calls of the Python client expect.
+
+mod args;
+mod detect;
+mod handlers;
+mod images;
+mod world;
+
+pub use handlers::{EXTENSION_VERSION, METHODS, SERVER_VERSION};
+pub use world::{PERSON_NAME, VEHICLE_NAME};
+
+use crate::rpc::{encode_result_raw, Connection, Limits, Message, RpcError};
+use rmpv::Value;
+use skyfollow_sim::{EmbeddedSim, SimError};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use world::ServedWorld;
+
+/// Why the server could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        addr: String,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+struct Shared {
+    world: Mutex<ServedWorld>,
+    stop: AtomicBool,
+    limits: Limits,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, ServedWorld> {
+        // A handler that panicked leaves a usable world (every update is a
+        // whole physics step): keep serving.
+        self.world.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// A bound server, not yet serving.
+pub struct Server {
+    listener: TcpListener,
+    shared: Arc<Shared>,
+}
+
+/// A running server; stops (and joins its threads) when dropped.
+pub struct ServerHandle {
+    addr: SocketAddr,
+    shared: Arc<Shared>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Server {
+    /// Binds `addr` (use port 0 for an ephemeral port) and resets `sim` for
+    /// `seed`; AirSim's `reset` repeats that episode.
+    pub fn bind(sim: EmbeddedSim, seed: u64, addr: &str) -> Result<Server, ServeError> {
+        let listener = TcpListener::bind(addr).map_err(|source| ServeError::Bind {
+            addr: addr.to_string(),
+            source,
+        })?;
+        let world = ServedWorld::new(sim, seed)?;
+        Ok(Server {
+            listener,
+            shared: Arc::new(Shared {
+                world: Mutex::new(world),
+                stop: AtomicBool::new(false),
+                limits: Limits::default(),
+            }),
+        })
+    }
+
+    pub fn local_addr(&self) -> SocketAddr {
+        self.listener
+            .local_addr()
+            .expect("a bound listener has an address")
+    }
+
+    /// Serves in background threads.
+    pub fn spawn(self) -> ServerHandle {
+        let addr = self.local_addr();
+        let shared = self.shared.clone();
+        let clock = {
+            let shared = shared.clone();
+            std::thread::spawn(move || run_clock(&shared))
+        };
+        let accept = {
+            let shared = shared.clone();
+            std::thread::spawn(move || accept_loop(self.listener, &shared))
+        };
+        ServerHandle {
+            addr,
+            shared,
+            threads: vec![clock, accept],
+        }
+    }
+
+    /// Serves until the process ends.
+    pub fn run(self) {
+        let mut handle = self.spawn();
+        for t in std::mem::take(&mut handle.threads) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl ServerHandle {
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Stops accepting, closes connections, joins the threads.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        // Wake the blocking accept.
+        let _ = TcpStream::connect_timeout(&self.addr, Duration::from_secs(1));
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ServerHandle {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// Advances the world in real time while it is not paused.
+fn run_clock(shared: &Shared) {
+    let tick = Duration::from_millis(10);
+    let mut last = Instant::now();
+    while !shared.stop.load(Ordering::SeqCst) {
+        std::thread::sleep(tick);
+        let now = Instant::now();
+        let elapsed = now.duration_since(last).as_secs_f64().min(0.1);
+        last = now;
+        let mut w = shared.lock();
+        if !w.paused {
+            w.advance(elapsed);
+        }
+    }
+}
+
+fn accept_loop(listener: TcpListener, shared: &Arc<Shared>) {
+    let mut connections = Vec::new();
+    for stream in listener.incoming() {
+        if shared.stop.load(Ordering::SeqCst) {
+            break;
+        }
+        let Ok(stream) = stream else { continue };
+        let shared = shared.clone();
+        connections.push(std::thread::spawn(move || {
+            serve_connection(stream, &shared)
+        }));
+        connections.retain(|t: &JoinHandle<()>| !t.is_finished());
+    }
+    for t in connections {
+        let _ = t.join();
+    }
+}
+
+/// A reply held back until its motion ends.
+struct Deferred {
+    id: u32,
+    motion: u64,
+    result: Vec<u8>,
+}
+
+fn error_response(id: Option<u32>, message: String) -> Message {
+    Message::Response {
+        id,
+        error: Value::from(message),
+        result: Value::Nil,
+    }
+}
+
+fn serve_connection(stream: TcpStream, shared: &Shared) {
+    let mut conn = Connection::new(stream, shared.limits);
+    let mut deferred: Vec<Deferred> = Vec::new();
+    let mut out = Vec::new();
+    while !shared.stop.load(Ordering::SeqCst) {
+        let wait = if deferred.is_empty() {
+            Duration::from_millis(100)
+        } else {
+            Duration::from_millis(2)
+        };
+        let sent = match conn.recv(Some(wait)) {
+            Ok(None) => Ok(()),
+            Ok(Some(Message::Request { id, method, params })) => {
+                let answer = handlers::handle(&mut shared.lock(), &method, params);
+                match answer {
+                    Ok(a) => match a.after_motion {
+                        Some(motion) => {
+                            deferred.push(Deferred {
+                                id,
+                                motion,
+                                result: a.result,
+                            });
+                            Ok(())
+                        }
+                        None => {
+                            out.clear();
+                            encode_result_raw(id, &a.result, &mut out);
+                            conn.send_bytes(&out)
+                        }
+                    },
+                    Err(message) => conn.send(&error_response(Some(id), message)),
+                }
+            }
+            Ok(Some(Message::Notify { method, params })) => {
+                // No reply, by definition; errors are dropped.
+                let _ = handlers::handle(&mut shared.lock(), &method, params);
+                Ok(())
+            }
+            Ok(Some(Message::Response { .. })) => Ok(()),
+            Err(RpcError::InvalidMessage { id, detail }) => conn.send(&error_response(id, detail)),
+            Err(RpcError::Closed(_)) => break,
+            Err(e) => {
+                // The stream cannot be resynchronised: say why, then close.
+                let _ = conn.send(&error_response(None, e.to_string()));
+                conn.shutdown();
+                break;
+            }
+        };
+        if sent.is_err() {
+            break;
+        }
+        if !deferred.is_empty() {
+            let done: Vec<Deferred> = {
+                let w = shared.lock();
+                let (done, wait): (Vec<_>, Vec<_>) =
+                    deferred.drain(..).partition(|d| w.motion_done(d.motion));
+                deferred = wait;
+                done
+            };
+            for d in done {
+                out.clear();
+                encode_result_raw(d.id, &d.result, &mut out);
+                if conn.send_bytes(&out).is_err() {
+                    return;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
