@@ -20,12 +20,15 @@ enum Command {
     /// Benchmarks, each printing one JSON object with `--json`.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
+    /// Serve an embedded world over AirSim's RPC API (for AirSim clients).
+    Serve(cmd::serve::ServeArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Bench(c) => cmd::bench::run(c),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

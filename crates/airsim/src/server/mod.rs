@@ -99,6 +99,12 @@ impl Server {
             .expect("a bound listener has an address")
     }
 
+    /// Starts paused (as after `simPause(true)`) instead of in real time.
+    pub fn start_paused(self, paused: bool) -> Self {
+        self.shared.lock().paused = paused;
+        self
+    }
+
     /// Serves in background threads.
     pub fn spawn(self) -> ServerHandle {
         let addr = self.local_addr();

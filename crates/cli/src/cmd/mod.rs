@@ -1,2 +1,3 @@
 //! Subcommands, one module each.
 pub mod bench;
+pub mod serve;

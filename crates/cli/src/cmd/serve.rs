@@ -1,0 +1,68 @@
+//! `skyfollow serve`: an embedded world behind AirSim's RPC API, for the
+//! official AirSim clients and `--backend airsim`.
+
+use anyhow::Context;
+use skyfollow_airsim::Server;
+use skyfollow_sim::{EmbeddedSim, SimConfig};
+
+#[derive(clap::Args)]
+pub struct ServeArgs {
+    /// World: a builtin name (simple, hallway, tiny) or a world TOML file.
+    #[arg(long, default_value = "simple")]
+    pub world: String,
+    /// Address to listen on; loopback by default (port 0 picks a free one).
+    #[arg(long, default_value = "127.0.0.1:41451")]
+    pub addr: String,
+    /// Seed of the episode that AirSim's `reset` starts.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Camera image width in pixels (default: the simulator's, 84).
+    #[arg(long)]
+    pub width: Option<usize>,
+    /// Camera image height in pixels (default: the simulator's, 84).
+    #[arg(long)]
+    pub height: Option<usize>,
+    /// Start paused (as after `simPause(true)`) instead of in real time.
+    #[arg(long)]
+    pub paused: bool,
+}
+
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    let mut cfg = SimConfig::default();
+    if let Some(w) = args.width {
+        cfg.width = w;
+    }
+    if let Some(h) = args.height {
+        cfg.height = h;
+    }
+    let sim =
+        EmbeddedSim::load(&args.world, cfg).with_context(|| format!("--world {}", args.world))?;
+    let server = Server::bind(sim, args.seed, &args.addr)
+        .with_context(|| {
+            format!(
+                "--addr {}: expected a free HOST:PORT such as 127.0.0.1:41451",
+                args.addr
+            )
+        })?
+        .start_paused(args.paused);
+    let addr = server.local_addr();
+    if !addr.ip().is_loopback() {
+        eprintln!("warning: serving on {addr}, reachable from other machines; the AirSim API has no authentication");
+    }
+    // The first line on stdout says where (scripts read the port from it).
+    println!("listening on {addr}");
+    eprintln!(
+        "skyfollow serve: world {} (seed {}) over AirSim's RPC API; {}; Ctrl-C to stop",
+        args.world,
+        args.seed,
+        if args.paused {
+            "paused"
+        } else {
+            "real-time clock until simPause"
+        }
+    );
+    use std::io::Write;
+    std::io::stdout().flush()?;
+    server.run();
+    Ok(())
+}
