@@ -68,6 +68,29 @@ impl ClientConfig {
     }
 }
 
+/// AirSim's velocity moves; all take `(v0, v1, v2, duration, drivetrain,
+/// yaw_mode, vehicle_name)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VelocityMove {
+    /// `moveByVelocity`: `v` is a world-frame NED velocity, m/s.
+    World,
+    /// `moveByVelocityBodyFrame`: `v` is (forward, right, down), m/s.
+    Body,
+    /// `moveByVelocityZ`: `v` is world (north, east) m/s and a NED altitude z, m.
+    WorldAtZ,
+}
+
+impl VelocityMove {
+    /// The wire name.
+    pub fn method(self) -> &'static str {
+        match self {
+            VelocityMove::World => "moveByVelocity",
+            VelocityMove::Body => "moveByVelocityBodyFrame",
+            VelocityMove::WorldAtZ => "moveByVelocityZ",
+        }
+    }
+}
+
 /// The request id of a call sent with [`AirSimClient::send`] whose answer has
 /// not been collected yet.
 #[derive(Debug, PartialEq, Eq, Hash)]
@@ -389,40 +412,18 @@ impl AirSimClient {
             self.vn(),
         ]
     }
-    /// World-frame NED velocity, m/s.
-    pub fn move_by_velocity(
+    /// One of the velocity moves (`moveByVelocity`, `moveByVelocityBodyFrame`,
+    /// `moveByVelocityZ`); see [`VelocityMove`] for what `v` means.
+    pub fn move_by(
         &mut self,
+        kind: VelocityMove,
         v: [f64; 3],
         duration: f64,
         drivetrain: i32,
         yaw_mode: YawMode,
     ) -> Result<bool, RpcError> {
         let p = self.velocity_params(v, duration, drivetrain, yaw_mode);
-        self.call_as("moveByVelocity", p)
-    }
-    /// Body-frame velocity (forward, right, down), m/s.
-    pub fn move_by_velocity_body_frame(
-        &mut self,
-        v: [f64; 3],
-        duration: f64,
-        drivetrain: i32,
-        yaw_mode: YawMode,
-    ) -> Result<bool, RpcError> {
-        let p = self.velocity_params(v, duration, drivetrain, yaw_mode);
-        self.call_as("moveByVelocityBodyFrame", p)
-    }
-    /// World-frame horizontal velocity at a fixed NED altitude `z`.
-    pub fn move_by_velocity_z(
-        &mut self,
-        vx: f64,
-        vy: f64,
-        z: f64,
-        duration: f64,
-        drivetrain: i32,
-        yaw_mode: YawMode,
-    ) -> Result<bool, RpcError> {
-        let p = self.velocity_params([vx, vy, z], duration, drivetrain, yaw_mode);
-        self.call_as("moveByVelocityZ", p)
+        self.call_as(kind.method(), p)
     }
     /// Yaw rate in deg/s.
     pub fn rotate_by_yaw_rate(

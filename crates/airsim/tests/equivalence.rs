@@ -141,18 +141,11 @@ fn airsim_detections_find_the_person_like_ground_truth() {
     let cfg = AirSimConfig::at(&server.local_addr().to_string());
     let sim = AirSimSim::connect(&cfg).unwrap();
     let det = AirSimDetector::connect(&cfg).unwrap();
-    let steps = episode(
-        FollowEnv::new(
-            sim,
-            det,
-            TaskConfig {
-                max_steps: 20,
-                ..task()
-            },
-        )
-        .unwrap(),
-        seed,
-    );
+    let short = TaskConfig {
+        max_steps: 20,
+        ..task()
+    };
+    let steps = episode(FollowEnv::new(sim, det, short.clone()).unwrap(), seed);
     let local = {
         let sim = EmbeddedSim::load(WORLD, SimConfig::default()).unwrap();
         let det = GroundTruthDetector::new(GroundTruthConfig {
@@ -160,18 +153,7 @@ fn airsim_detections_find_the_person_like_ground_truth() {
             ..Default::default()
         })
         .unwrap();
-        episode(
-            FollowEnv::new(
-                sim,
-                det,
-                TaskConfig {
-                    max_steps: 20,
-                    ..task()
-                },
-            )
-            .unwrap(),
-            seed,
-        )
+        episode(FollowEnv::new(sim, det, short).unwrap(), seed)
     };
     // The boxes come from the same segmentation render: same pixels.
     let mut both = 0;
