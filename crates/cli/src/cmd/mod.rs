@@ -1,3 +1,4 @@
 //! Subcommands, one module each.
 pub mod bench;
 pub mod serve;
+pub mod preview;
