@@ -16,11 +16,15 @@ pub enum BenchCommand {
     /// Simulator steps per second: apply one 0.25 s command at the physics
     /// rate, then capture DepthPerspective and Segmentation.
     Sim(SimBench),
+    /// Follow-task steps per second through the AirSim backend against
+    /// `skyfollow serve` on loopback, and in process, on the same world.
+    Airsim(super::bench_airsim::AirsimBench),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Sim(b) => bench_sim(b),
+        BenchCommand::Airsim(b) => super::bench_airsim::run(b),
     }
 }
 

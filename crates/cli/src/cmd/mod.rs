@@ -1,4 +1,5 @@
 //! Subcommands, one module each.
 pub mod bench;
-pub mod serve;
+pub mod bench_airsim;
 pub mod preview;
+pub mod serve;
