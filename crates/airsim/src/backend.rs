@@ -526,3 +526,74 @@ impl Simulator for AirSimSim {
         self.camera
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_reads_from_toml_with_documented_defaults() {
+        #[derive(Deserialize)]
+        struct File {
+            airsim: AirSimConfig,
+        }
+        let f: File =
+            toml::from_str("[airsim]\naddr = \"127.0.0.1:4000\"\nperson_pattern = \"Woman?\"\n")
+                .unwrap();
+        assert_eq!(f.airsim.addr, "127.0.0.1:4000");
+        assert_eq!(f.airsim.person_pattern, "Woman?");
+        assert_eq!(f.airsim.camera_name, "0");
+        assert!(f.airsim.lock_step);
+        let def = AirSimConfig::default();
+        assert_eq!(def.addr, "127.0.0.1:41451");
+        assert_eq!(def.person_pattern, "Person*");
+        let e = toml::from_str::<File>("[airsim]\nadress = \"x\"\n")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("unknown field `adress`"), "{e}");
+        let bad = AirSimConfig {
+            call_timeout_s: 0.0,
+            ..def.clone()
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .contains("airsim.call_timeout_s = 0"));
+        let bad = AirSimConfig {
+            detection_radius_m: -1.0,
+            ..def
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .contains("airsim.detection_radius_m = -1"));
+    }
+
+    #[test]
+    fn wildcards_become_anchored_regexes() {
+        let re = regex::Regex::new(&format!("^(?:{})$", wildcard_regex("Person*"))).unwrap();
+        assert!(re.is_match("Person_1") && re.is_match("Person") && !re.is_match("APerson"));
+        let re = regex::Regex::new(&format!("^(?:{})$", wildcard_regex("a.b?"))).unwrap();
+        assert!(re.is_match("a.bc") && !re.is_match("axbc"));
+    }
+
+    #[test]
+    fn a_missing_server_is_a_clear_error() {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let cfg = AirSimConfig {
+            connect_attempts: 1,
+            ..AirSimConfig::at(&format!("127.0.0.1:{port}"))
+        };
+        let e = AirSimSim::connect(&cfg).err().unwrap().to_string();
+        assert!(
+            e.contains(&format!("no AirSim server at 127.0.0.1:{port}")),
+            "{e}"
+        );
+        assert!(e.contains("run `skyfollow serve`"), "{e}");
+    }
+}

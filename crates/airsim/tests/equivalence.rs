@@ -167,3 +167,60 @@ fn airsim_detections_find_the_person_like_ground_truth() {
     }
     assert!(both > 5, "{both} steps where both saw the person");
 }
+
+#[test]
+fn the_backend_works_with_a_plain_airsim_server() {
+    // No skyfollow extensions: reset has no seed, takeoff runs unpaused,
+    // continue-for-time is followed by polling simIsPaused, and the
+    // collision flag is read by time stamp.
+    let served = EmbeddedSim::load(WORLD, SimConfig::default()).unwrap();
+    let server = Server::bind(served, 3, "127.0.0.1:0")
+        .unwrap()
+        .without_extensions()
+        .spawn();
+    let mut sim = AirSimSim::connect(&AirSimConfig::at(&server.local_addr().to_string())).unwrap();
+    assert!(!sim.is_skyfollow_server());
+    for episode in 0..2 {
+        sim.reset(episode).unwrap();
+        assert_eq!(sim.person_name(), Some("Person_1"));
+        sim.takeoff().unwrap();
+        let f0 = sim
+            .capture(&[skyfollow_sim::ImageType::DepthPerspective])
+            .unwrap();
+        assert!(
+            f0.vehicle.pose.position.z < -1.0,
+            "took off: {:?}",
+            f0.vehicle.pose
+        );
+        assert!(
+            !f0.collision.has_collided,
+            "episode {episode} starts without a collision"
+        );
+        assert_eq!(f0.depth_perspective.as_ref().unwrap().data.len(), 84 * 84);
+        let turn = skyfollow_sim::VelocityCommand {
+            yaw_rate: std::f32::consts::FRAC_PI_2,
+            ..Default::default()
+        };
+        sim.apply(turn, 1.0).unwrap();
+        sim.apply(Default::default(), 0.5).unwrap();
+        let mut hit = false;
+        for _ in 0..20 {
+            sim.apply(
+                skyfollow_sim::VelocityCommand {
+                    forward: 2.0,
+                    ..Default::default()
+                },
+                0.25,
+            )
+            .unwrap();
+            if sim.capture(&[]).unwrap().collision.has_collided {
+                hit = true;
+                break;
+            }
+        }
+        assert!(
+            hit,
+            "flew into the corridor's side wall in episode {episode}"
+        );
+    }
+}

@@ -115,6 +115,9 @@ pub(crate) fn handle(
             w.reset(seed).map_err(|e| format!("reset: {e}"))?;
             nil()
         }
+        m if m.starts_with("skyfollow") && !w.extensions => Err(format!(
+            "unknown method {m:?} (skyfollow's extensions are switched off)"
+        )),
         m if m == crate::EXT_RESET => {
             let seed = a.num("seed")?;
             if !(seed >= 0.0 && seed.fract() == 0.0 && seed <= u64::MAX as f64) {

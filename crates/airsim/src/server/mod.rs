@@ -99,6 +99,13 @@ impl Server {
             .expect("a bound listener has an address")
     }
 
+    /// Switches skyfollow's extension methods off, so that clients see a
+    /// plain AirSim server (tests of the generic client path use this).
+    pub fn without_extensions(self) -> Self {
+        self.shared.lock().extensions = false;
+        self
+    }
+
     /// Starts paused (as after `simPause(true)`) instead of in real time.
     pub fn start_paused(self, paused: bool) -> Self {
         self.shared.lock().paused = paused;

@@ -79,6 +79,8 @@ pub(crate) struct ServedWorld {
     /// Nanoseconds of simulated time in the episodes before this one.
     epoch_ns: u64,
     pub filters: super::detect::Filters,
+    /// Answer skyfollow's extension methods (off: behave like a real AirSim).
+    pub extensions: bool,
 }
 
 impl ServedWorld {
@@ -94,6 +96,7 @@ impl ServedWorld {
             motion_seq: 0,
             epoch_ns: 0,
             filters: Default::default(),
+            extensions: true,
         };
         w.reset(seed)?;
         Ok(w)
