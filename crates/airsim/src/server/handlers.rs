@@ -35,6 +35,12 @@ pub const MIN_CLIENT_VERSION: i64 = 1;
 /// The version of skyfollow's own extensions (`skyfollowVersion`).
 pub const EXTENSION_VERSION: i64 = 1;
 
+/// The most simulated seconds one `simContinueForTime` may advance, so that
+/// an absurd argument gets an error instead of occupying the world for hours.
+pub const MAX_CONTINUE_S: f64 = 600.0;
+/// The most images one `simGetImages` may ask for.
+pub const MAX_IMAGE_REQUESTS: usize = 16;
+
 /// Every method `skyfollow serve` answers.
 pub const METHODS: &[&str] = &[
     "ping",
@@ -149,15 +155,21 @@ pub(crate) fn handle(
         "simIsPaused" => now(&w.paused),
         "simContinueForTime" => {
             let s = a.seconds("seconds")?;
+            if s > MAX_CONTINUE_S {
+                return Err(format!(
+                    "simContinueForTime: {s} s is more than one call may advance ({MAX_CONTINUE_S} s); call it repeatedly"
+                ));
+            }
             w.advance(s);
             w.paused = true;
             nil()
         }
         "simContinueForFrames" => {
             let frames = a.int("frames")?;
-            if frames < 0 {
+            let most = (MAX_CONTINUE_S * w.sim.config().physics_hz as f64) as i64;
+            if !(0..=most).contains(&frames) {
                 return Err(format!(
-                    "simContinueForFrames: frames must be >= 0, got {frames}"
+                    "simContinueForFrames: frames must be in 0..={most} ({MAX_CONTINUE_S} s of physics steps), got {frames}"
                 ));
             }
             w.advance(frames as f64 / w.sim.config().physics_hz as f64);
@@ -218,6 +230,12 @@ pub(crate) fn handle(
         }
         "simGetImages" => {
             let requests: Vec<ImageRequest> = a.value("requests")?;
+            if requests.len() > MAX_IMAGE_REQUESTS {
+                return Err(format!(
+                    "simGetImages: {} requests in one call; at most {MAX_IMAGE_REQUESTS}",
+                    requests.len()
+                ));
+            }
             vehicle(a, method)?;
             now(&images::get_images(w, &requests)?)
         }

@@ -340,27 +340,54 @@ fn bad_calls_get_rpc_errors_that_say_what_is_wrong() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("no vehicle named \"Drone7\""), "{e}");
+    let e = c.sim_continue_for_time(1e9).unwrap_err().to_string();
+    assert!(e.contains("more than one call may advance"), "{e}");
+    let many = vec![
+        ImageRequest {
+            camera_name: "0".into(),
+            ..Default::default()
+        };
+        1000
+    ];
+    let e = c.sim_get_images(&many).unwrap_err().to_string();
+    assert!(e.contains("1000 requests in one call"), "{e}");
     // The connection is still good.
     assert!(c.ping().unwrap());
 }
 
-fn raw(h: &ServerHandle) -> TcpStream {
-    let s = TcpStream::connect(h.local_addr()).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-    s
+/// A raw peer: bytes out, messages in (one decoder for the whole stream).
+struct Raw {
+    stream: TcpStream,
+    decoder: crate::rpc::Decoder,
 }
 
-/// Reads one message from a raw stream.
-fn read_one(s: &mut TcpStream) -> Option<Message> {
-    let mut d = crate::rpc::Decoder::new(Limits::default());
+fn raw(h: &ServerHandle) -> Raw {
+    let stream = TcpStream::connect(h.local_addr()).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    Raw {
+        stream,
+        decoder: crate::rpc::Decoder::new(Limits::default()),
+    }
+}
+
+impl Raw {
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.stream.write_all(bytes)
+    }
+}
+
+/// Reads one message; `None` once the server has closed the stream.
+fn read_one(s: &mut Raw) -> Option<Message> {
     let mut buf = [0u8; 4096];
     loop {
-        if let Some(m) = d.next_message().unwrap() {
+        if let Some(m) = s.decoder.next_message().unwrap() {
             return Some(m);
         }
-        match s.read(&mut buf) {
+        match s.stream.read(&mut buf) {
             Ok(0) | Err(_) => return None,
-            Ok(n) => d.feed(&buf[..n]),
+            Ok(n) => s.decoder.feed(&buf[..n]),
         }
     }
 }

@@ -1,4 +1,5 @@
-//! `skyfollow bench airsim`: follow-task steps per second through the AirSim
+//! `skyfollow bench airsim`: follow-task steps per second (depth and
+//! segmentation per step, ground-truth detector) through the AirSim
 //! backend against `skyfollow serve` on loopback (lock-step RPC), compared in
 //! the same run with the in-process embedded backend on the same world.
 
@@ -6,8 +7,8 @@ use super::bench::{report, Timer};
 use clap::Args;
 use serde_json::json;
 use skyfollow_airsim::{AirSimConfig, AirSimSim, Server};
-use skyfollow_sim::{EmbeddedSim, ImageType, SimConfig, Simulator, VelocityCommand};
-use skyfollow_task::ActionSpec;
+use skyfollow_sim::{EmbeddedSim, SimConfig, Simulator};
+use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConfig};
 
 #[derive(Args)]
 pub struct AirsimBench {
@@ -25,35 +26,26 @@ pub struct AirsimBench {
     pub json: bool,
 }
 
-/// The task's images: depth for the observation, segmentation for the
-/// ground-truth detector.
-const IMAGES: [ImageType; 2] = [ImageType::DepthPerspective, ImageType::Segmentation];
-
-/// Steps/s of `sim` cycling through the article's actions; restarts the
-/// episode after a collision, as training does.
-fn rate(sim: &mut dyn Simulator, steps: u64, period: f32) -> anyhow::Result<f64> {
-    let commands: Vec<VelocityCommand> = ActionSpec::article_table()
-        .iter()
-        .map(|a| VelocityCommand {
-            forward: a.forward,
-            vertical: a.vertical,
-            yaw_rate: a.yaw_rate_deg.to_radians(),
-        })
-        .collect();
+/// Follow-task steps/s on `sim` (ground-truth detector, default task),
+/// cycling through the actions; a new episode after each end, as training.
+fn rate<S: Simulator>(sim: S, steps: u64, period: f32) -> anyhow::Result<f64> {
+    let task = TaskConfig {
+        control_period: period,
+        ..TaskConfig::default()
+    };
+    let det = GroundTruthDetector::new(GroundTruthConfig::default())?;
+    let mut env = FollowEnv::new(sim, det, task)?;
     let mut episode = 0;
-    sim.reset(episode)?;
-    sim.takeoff()?;
+    env.reset(episode)?;
     let mut timer = Timer::start();
     for i in 0..steps + 20 {
         if i == 20 {
             timer = Timer::start();
         }
-        sim.apply(commands[(i / 4) as usize % commands.len()], period)?;
-        let frame = sim.capture(&IMAGES)?;
-        if frame.collision.has_collided {
+        let step = env.step((i / 4) as usize % env.action_count())?;
+        if step.terminated || step.truncated {
             episode += 1;
-            sim.reset(episode)?;
-            sim.takeoff()?;
+            env.reset(episode)?;
         }
     }
     Ok(steps as f64 / timer.seconds())
@@ -70,14 +62,14 @@ pub fn run(b: AirsimBench) -> anyhow::Result<()> {
         );
     }
     let load = || EmbeddedSim::load(&b.world, SimConfig::default());
-    let mut local = load()?;
-    let in_process = rate(&mut local, b.steps, b.period)?;
+    let local = load()?;
+    let camera = local.camera();
+    let in_process = rate(local, b.steps, b.period)?;
     let server = Server::bind(load()?, 0, "127.0.0.1:0")?
         .start_paused(true)
         .spawn();
-    let mut remote = AirSimSim::connect(&AirSimConfig::at(&server.local_addr().to_string()))?;
-    let rpc = rate(&mut remote, b.steps, b.period)?;
-    drop(remote);
+    let remote = AirSimSim::connect(&AirSimConfig::at(&server.local_addr().to_string()))?;
+    let rpc = rate(remote, b.steps, b.period)?;
     server.stop();
     report(
         b.json,
@@ -85,8 +77,8 @@ pub fn run(b: AirsimBench) -> anyhow::Result<()> {
             "bench": "airsim",
             "world": b.world,
             "steps": b.steps,
-            "width": local.camera().width,
-            "height": local.camera().height,
+            "width": camera.width,
+            "height": camera.height,
             "in_process_steps_per_s": in_process,
             "rpc_lockstep_steps_per_s": rpc,
             "rpc_overhead_ms_per_step": 1e3 * (1.0 / rpc - 1.0 / in_process),
