@@ -98,6 +98,36 @@ def main():
     check("an unpaused 1 s move is answered after about 1 s of wall time", 0.8 < wall < 10.0, wall)
     check("and moves forward", float(np.dot(b - a, heading)) > 0.5, b - a)
 
+    # Yaw in degrees: 45 deg/s for 1 s turns right by about 45 degrees.
+    _, _, y0 = airsim.to_eularian_angles(c.simGetVehiclePose().orientation)
+    f = c.rotateByYawRateAsync(45, 1.0)
+    c.simContinueForTime(1.5)
+    f.join()
+    _, _, y1 = airsim.to_eularian_angles(c.simGetVehiclePose().orientation)
+    turned = math.degrees(math.atan2(math.sin(y1 - y0), math.cos(y1 - y0)))
+    check("rotateByYawRate(45 deg/s, 1 s) turns right 35-47 degrees", 35 < turned < 47, turned)
+    f = c.moveByVelocityBodyFrameAsync(0, 0, 0, 1.0, yaw_mode=airsim.YawMode(False, math.degrees(y0)))
+    c.simContinueForTime(3.0)
+    f.join()
+    _, _, y2 = airsim.to_eularian_angles(c.simGetVehiclePose().orientation)
+    check("an absolute yaw_mode turns back to the heading", abs(math.degrees(y2 - y0)) < 5, math.degrees(y2 - y0))
+
+    # moveByVelocityZ holds an altitude (NED z, relative to the start).
+    f = c.moveByVelocityZAsync(0, 0, -2.0, 3.0)
+    c.simContinueForTime(3.0)
+    f.join()
+    z = c.simGetVehiclePose().position.z_val
+    check("moveByVelocityZ(z=-2) climbs to about 2 m", abs(z + 2.0) < 0.15, z)
+    c.hoverAsync().join()
+
+    # simSetVehiclePose: NaN components stay as they are.
+    here = c.simGetVehiclePose()
+    target = airsim.Pose(airsim.Vector3r(here.position.x_val + 0.5, float("nan"), float("nan")), airsim.Quaternionr(float("nan"), float("nan"), float("nan"), float("nan")))
+    c.simSetVehiclePose(target, True)
+    there = c.simGetVehiclePose()
+    check("simSetVehiclePose moves x only", abs(there.position.x_val - here.position.x_val - 0.5) < 1e-4 and abs(there.position.z_val - here.position.z_val) < 1e-4, there)
+    c.simSetTimeOfDay(True)
+
     # Images: depth of the corridor ahead.
     responses = c.simGetImages([
         airsim.ImageRequest("0", airsim.ImageType.DepthPerspective, True, False),
@@ -148,6 +178,15 @@ def main():
     info = c.simGetCollisionInfo()
     check("flying into a wall sets has_collided", info.has_collided is True, info)
     check("the collision names the object", info.object_name != "" and info.time_stamp > 0, info)
+
+    # Land (after the crash the drone is stopped; reset first).
+    c.reset()
+    c.enableApiControl(True)
+    c.takeoffAsync().join()
+    f = c.landAsync()
+    c.simContinueForTime(5.0)
+    f.join()
+    check("land comes down to the start height", abs(c.simGetVehiclePose().position.z_val) < 0.1, c.simGetVehiclePose().position)
 
     # Reset brings the drone back.
     c.reset()
