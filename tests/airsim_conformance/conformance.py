@@ -187,6 +187,11 @@ def main():
     c.simContinueForTime(5.0)
     f.join()
     check("land comes down to the start height", abs(c.simGetVehiclePose().position.z_val) < 0.1, c.simGetVehiclePose().position)
+    check("and the drone counts as landed", c.getMultirotorState().landed_state == airsim.LandedState.Landed)
+    f = c.takeoffAsync()
+    c.simContinueForTime(5.0)
+    f.join()
+    check("takeoff after land climbs again", c.simGetVehiclePose().position.z_val < -1.0, c.simGetVehiclePose().position)
 
     # Reset brings the drone back.
     c.reset()

@@ -177,10 +177,23 @@ pub(crate) fn handle(
             nil()
         }
         "takeoff" => {
-            a.num_or("timeout_sec", 20.0)?;
+            let timeout = a.num_or("timeout_sec", 20.0)?.max(0.0);
             vehicle(a, method)?;
             need_control(w, method)?;
             w.end_motion();
+            if w.touched_down {
+                // Back up from a `land`: climb like any motion.
+                let z = w.origin.z - w.sim.config().start_altitude;
+                let m = Motion {
+                    forward: 0.0,
+                    vertical: Vertical::HoldZ(z),
+                    yaw: Yaw::Rate(0.0),
+                    remaining: timeout,
+                    until_z: Some(z),
+                    landing: false,
+                };
+                return moving(w, m);
+            }
             skyfollow_sim::Simulator::takeoff(&mut w.sim).map_err(|e| format!("takeoff: {e}"))?;
             now(&true)
         }
@@ -202,6 +215,7 @@ pub(crate) fn handle(
                 yaw: Yaw::Rate(0.0),
                 remaining: timeout,
                 until_z: Some(z),
+                landing: true,
             };
             moving(w, m)
         }
@@ -219,6 +233,7 @@ pub(crate) fn handle(
                 yaw: Yaw::Rate(rate.to_radians() as f32),
                 remaining: duration,
                 until_z: None,
+                landing: false,
             };
             moving(w, m)
         }
@@ -421,6 +436,7 @@ fn velocity_move(w: &mut ServedWorld, method: &str, a: &mut Args) -> Result<Answ
             yaw,
             remaining: duration,
             until_z: None,
+            landing: false,
         },
     )
 }

@@ -46,6 +46,8 @@ pub(crate) struct Motion {
     pub remaining: f64,
     /// Ends early once the drone is within 1 cm of this z (landing).
     pub until_z: Option<f32>,
+    /// This is `land`: reaching `until_z` counts as landed.
+    pub landing: bool,
 }
 
 impl Motion {
@@ -79,6 +81,9 @@ pub(crate) struct ServedWorld {
     /// Nanoseconds of simulated time in the episodes before this one.
     epoch_ns: u64,
     pub filters: super::detect::Filters,
+    /// The drone came down with `land` (it hovers just above the start
+    /// point: the embedded drone lands only at reset).
+    pub touched_down: bool,
     /// Answer skyfollow's extension methods (off: behave like a real AirSim).
     pub extensions: bool,
 }
@@ -97,6 +102,7 @@ impl ServedWorld {
             epoch_ns: 0,
             filters: Default::default(),
             extensions: true,
+            touched_down: false,
         };
         w.reset(seed)?;
         Ok(w)
@@ -108,6 +114,7 @@ impl ServedWorld {
         self.epoch_ns = self.now_ns() + 1_000_000;
         self.sim.reset(seed)?;
         self.seed = seed;
+        self.touched_down = false;
         self.origin = self.sim.drone_state().pose.position;
         self.end_motion();
         self.api_control = false;
@@ -132,6 +139,7 @@ impl ServedWorld {
 
     /// Starts a motion, replacing the current one; returns its number.
     pub fn start_motion(&mut self, m: Motion) -> u64 {
+        self.touched_down = false;
         self.motion_seq += 1;
         self.motion = Some(m);
         self.motion_seq
@@ -169,6 +177,9 @@ impl ServedWorld {
             let reached = m
                 .until_z
                 .is_some_and(|z| (self.sim.drone_state().pose.position.z - z).abs() < 0.01);
+            if reached && m.landing {
+                self.touched_down = true;
+            }
             if m.remaining <= 0.0 || reached || self.sim.collision().has_collided {
                 self.end_motion();
             } else {
@@ -217,7 +228,7 @@ impl ServedWorld {
 
     /// Whether the drone is on the ground, in AirSim's sense.
     pub fn landed(&self) -> bool {
-        self.sim.landed()
+        self.sim.landed() || self.touched_down
     }
 }
 
