@@ -132,7 +132,7 @@ impl AirSimClient {
     pub fn connect(cfg: ClientConfig) -> Result<AirSimClient, RpcError> {
         cfg.validate().map_err(|m| RpcError::Io {
             context: "airsim client configuration".into(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidInput, m),
+            cause: std::io::Error::new(std::io::ErrorKind::InvalidInput, m),
         })?;
         let addr = resolve(&cfg.addr)?;
         let mut client = AirSimClient {
@@ -190,7 +190,7 @@ impl AirSimClient {
                         "no AirSim server at {} ({} attempts)",
                         self.addr, self.cfg.connect_attempts
                     ),
-                    source: std::io::Error::new(
+                    cause: std::io::Error::new(
                         e.kind(),
                         format!("{reason}; start one or run `skyfollow serve`"),
                     ),
@@ -610,7 +610,7 @@ impl AirSimClient {
 fn resolve(addr: &str) -> Result<SocketAddr, RpcError> {
     let bad = |why: String| RpcError::Io {
         context: format!("AirSim address {addr:?}"),
-        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, why),
+        cause: std::io::Error::new(std::io::ErrorKind::InvalidInput, why),
     };
     let mut addrs = addr
         .to_socket_addrs()

@@ -6,8 +6,25 @@
 //! - [`backend`]: [`AirSimSim`], a `skyfollow_sim::Simulator` over a client
 //!   (lock-step with `simPause` / `simContinueForTime`).
 //! - [`detector`]: [`AirSimDetector`], the `airsim-detections` detector.
-//! - [`server`]: `skyfollow serve`, the embedded simulator behind the same API.
+//! - [`server`]: `skyfollow serve`, the embedded simulator behind the same API
+//!   (its module docs say how simulated time runs).
 //! - [`palette`]: segmentation colours shared by server and backend.
+//!
+//! Using a server as the backend of `train` / `eval` / `record`:
+//!
+//! ```no_run
+//! use skyfollow_airsim::{AirSimConfig, AirSimDetector, AirSimSim};
+//! // `--backend airsim --airsim-addr 127.0.0.1:41451`, or an `[airsim]` table.
+//! let cfg = AirSimConfig::at("127.0.0.1:41451");
+//! let sim = AirSimSim::connect(&cfg)?; // a skyfollow_sim::Simulator
+//! // `--detector airsim-detections`:
+//! let detector = AirSimDetector::connect(&cfg)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! The world, its `[sim]` settings and the camera size are the server's
+//! (`skyfollow serve --world W --width N --height N`); the backend learns the
+//! camera from the server at connect.
 
 pub mod backend;
 pub mod client;

@@ -43,7 +43,7 @@ impl Connection {
     pub fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), RpcError> {
         self.stream.write_all(bytes).map_err(|source| RpcError::Io {
             context: format!("sending to {}", self.peer),
-            source,
+            cause: source,
         })
     }
 
@@ -73,7 +73,7 @@ impl Connection {
                 .set_read_timeout(wait)
                 .map_err(|source| RpcError::Io {
                     context: "setting a read timeout".into(),
-                    source,
+                    cause: source,
                 })?;
             match self.stream.read(&mut self.read_buf) {
                 Ok(0) => {
@@ -94,7 +94,7 @@ impl Connection {
                 Err(source) => {
                     return Err(RpcError::Io {
                         context: format!("reading from {}", self.peer),
-                        source,
+                        cause: source,
                     })
                 }
             }

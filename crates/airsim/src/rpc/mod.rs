@@ -46,11 +46,12 @@ impl Default for Limits {
 /// Everything that can go wrong on the wire.
 #[derive(Debug, thiserror::Error)]
 pub enum RpcError {
-    #[error("{context}: {source}")]
+    /// The message includes the I/O error (not chained as a source, so
+    /// that `{:#}` does not repeat it).
+    #[error("{context}: {cause}")]
     Io {
         context: String,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The byte stream is broken (not msgpack): the connection is lost.
     #[error("malformed msgpack-RPC frame: {0}")]

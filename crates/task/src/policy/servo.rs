@@ -129,7 +129,11 @@ impl Policy for ServoPolicy {
                 // close to the person it weaves at the slowest speed, and
                 // when the person is about to walk into it, it turns away.
                 let (forward, yaw) = if box_h > c.too_close_box_height {
-                    let away = if ex.abs() < 0.05 { open_side } else { -ex.signum() };
+                    let away = if ex.abs() < 0.05 {
+                        open_side
+                    } else {
+                        -ex.signum()
+                    };
                     (0.25, 60.0 * away)
                 } else if box_h > c.near_box_height || ahead < c.obstacle_distance {
                     (0.25, 60.0 * self.last_side)
@@ -147,13 +151,25 @@ impl Policy for ServoPolicy {
                 } else {
                     0.0
                 };
-                VelocityCommand { forward, vertical, yaw_rate: f32::to_radians(yaw) }
+                VelocityCommand {
+                    forward,
+                    vertical,
+                    yaw_rate: f32::to_radians(yaw),
+                }
             }
             None => {
                 // Search: turn (slowly moving) toward where the person was,
                 // or away from an obstacle ahead.
-                let side = if ahead < c.obstacle_distance { open_side } else { self.last_side };
-                VelocityCommand { forward: 0.25, vertical: 0.0, yaw_rate: f32::to_radians(60.0 * side) }
+                let side = if ahead < c.obstacle_distance {
+                    open_side
+                } else {
+                    self.last_side
+                };
+                VelocityCommand {
+                    forward: 0.25,
+                    vertical: 0.0,
+                    yaw_rate: f32::to_radians(60.0 * side),
+                }
             }
         };
         self.nearest_action(want)
