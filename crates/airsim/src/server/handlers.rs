@@ -2,7 +2,7 @@
 //! answer in AirSim's shapes. Errors are strings sent back as RPC errors.
 
 use super::args::Args;
-use super::detect::{self, wildcard, Filter};
+use super::detect::{self, wildcard};
 use super::images;
 use super::world::{Motion, ServedWorld, Vertical, Yaw, VEHICLE_NAME};
 use crate::types::*;
@@ -198,9 +198,7 @@ pub(crate) fn handle(
             now(&true)
         }
         "land" => {
-            let timeout = a
-                .seconds("timeout_sec")
-                .or_else(|_| Ok::<f64, String>(60.0))?;
+            let timeout = a.num_or("timeout_sec", 60.0)?.max(0.0);
             vehicle(a, method)?;
             need_control(w, method)?;
             if w.landed() {
@@ -453,20 +451,13 @@ fn detection_filter(w: &mut ServedWorld, method: &str, a: &mut Args) -> Result<A
                 return Err(format!("{method}: radius_cm must be >= 0, got {cm}"));
             }
             vehicle(a, method)?;
-            w.filters
-                .entry(key)
-                .or_insert_with(Filter::default)
-                .radius_m = (cm / 100.0) as f32;
+            w.filters.entry(key).or_default().radius_m = (cm / 100.0) as f32;
         }
         "simAddDetectionFilterMeshName" => {
             let mesh = a.str("mesh_name")?;
             vehicle(a, method)?;
             let p = wildcard(&mesh).map_err(|e| format!("{method}: {e}"))?;
-            w.filters
-                .entry(key)
-                .or_insert_with(Filter::default)
-                .meshes
-                .push(p);
+            w.filters.entry(key).or_default().meshes.push(p);
         }
         _ => {
             vehicle(a, method)?;

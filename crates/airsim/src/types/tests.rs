@@ -12,6 +12,7 @@ fn map(entries: &[(&str, Value)]) -> Value {
 }
 
 #[test]
+#[allow(clippy::approx_constant)] // the captured wire example's numbers
 fn pose_as_the_python_client_sends_it() {
     // simSetVehiclePose's pose from the captured wire example: ints, x,y,z,w order.
     let sent = map(&[
