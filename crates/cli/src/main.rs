@@ -23,6 +23,8 @@ enum Command {
     /// Benchmarks, each printing one JSON object with `--json`.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
+    /// Serve an embedded world over AirSim's RPC API (for AirSim clients).
+    Serve(cmd::serve::ServeArgs),
 }
 
 fn main() {
@@ -30,6 +32,7 @@ fn main() {
     let result = match cli.command {
         Command::Preview(a) => cmd::preview::run(a),
         Command::Bench(c) => cmd::bench::run(c),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
