@@ -11,3 +11,17 @@ pub mod preview;
 
 pub use map::{draw_map, MapView};
 pub use preview::preview;
+
+pub mod curves;
+pub mod text;
+
+pub use curves::{write_curves, CurveFiles, CurvePlot, PlotError, Series};
+pub mod record;
+
+pub use record::{
+    action_label, render_frame, world_map, write_gif, GifStats, GifWriter, RecordError,
+    RecordStyle, StepRecord,
+};
+pub mod episode;
+
+pub use episode::record_episode;
