@@ -3,6 +3,11 @@
 //! [`map`] draws the top-down map of a world (reused per frame by
 //! recordings, with trails); [`images`] turns camera images into RGB;
 //! [`preview`] puts them side by side.
+//!
+//! [`curves`] plots learning curves (the article's Figure 9) to PNG and SVG;
+//! [`record`] renders episode frames and writes them as a GIF (Figures
+//! 10-11), [`episode`] collects them from a live `FollowEnv`; [`text`]
+//! draws with an embedded font, so no system fonts are needed.
 
 pub mod draw;
 pub mod images;

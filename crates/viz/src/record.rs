@@ -257,7 +257,7 @@ pub fn render_frame(
             channels: d.channels,
         });
     }
-    if !(style.depth_max > 0.0) || style.depth_scale == 0 {
+    if style.depth_max.is_nan() || style.depth_max <= 0.0 || style.depth_scale == 0 {
         return Err(RecordError::BadStyle(format!(
             "depth_max must be > 0 and depth_scale >= 1, got {} and {}",
             style.depth_max, style.depth_scale
@@ -559,12 +559,12 @@ impl Palette {
         let mut colours = Vec::new();
         'count: for s in samples {
             for p in s.pixels() {
-                if !cache.contains_key(&p.0) {
+                if let std::collections::hash_map::Entry::Vacant(e) = cache.entry(p.0) {
                     if colours.len() == TRANSPARENT as usize {
                         colours.clear();
                         break 'count;
                     }
-                    cache.insert(p.0, colours.len() as u8);
+                    e.insert(colours.len() as u8);
                     colours.push(p.0);
                 }
             }
