@@ -1,10 +1,71 @@
 //! `skyfollow bench ...`: benchmarks with JSON output.
 
-use clap::Subcommand;
+use clap::{Args, Subcommand};
 
 #[derive(Subcommand)]
-pub enum BenchCommand {}
+pub enum BenchCommand {
+    /// D3QN training: updates/s for one batch update and batch-1 action latency.
+    Train(TrainArgs),
+}
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        BenchCommand::Train(a) => train(a),
+    }
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Transitions per update.
+    #[arg(long, default_value_t = 32)]
+    batch: usize,
+    /// Observation width in pixels.
+    #[arg(long, default_value_t = 84)]
+    width: usize,
+    /// Observation height in pixels.
+    #[arg(long, default_value_t = 84)]
+    height: usize,
+    /// Stacked frames per observation.
+    #[arg(long, default_value_t = 4)]
+    frames: usize,
+    /// Timed updates.
+    #[arg(long, default_value_t = 20)]
+    steps: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Convolution implementation: auto, candle or fast.
+    #[arg(long, default_value = "auto", value_parser = parse_conv)]
+    conv: skyfollow_agent::ConvChoice,
+    /// Print one JSON object (otherwise a short summary).
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_conv(s: &str) -> Result<skyfollow_agent::ConvChoice, String> {
+    serde_json::from_value(serde_json::Value::String(s.to_string()))
+        .map_err(|_| format!("{s:?}: expected auto, candle or fast"))
+}
+
+fn train(a: TrainArgs) -> anyhow::Result<()> {
+    let opts = skyfollow_agent::bench::TrainBenchOptions {
+        batch: a.batch,
+        frames: a.frames,
+        height: a.height,
+        width: a.width,
+        steps: a.steps,
+        threads: a.threads,
+        conv: a.conv,
+        ..Default::default()
+    };
+    let r = skyfollow_agent::bench::bench_train(&opts)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "{} ({} conv, {} threads): {:.1} updates/s ({:.1} ms/update), act {:.0} us, replay {} B/transition",
+            r.framework, r.conv, r.threads, r.updates_per_sec, r.ms_per_update, r.act_latency_us, r.replay_bytes_per_transition
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,476 @@
+//! The facade the training loop calls: acting, storing, learning, checkpoints.
+
+use crate::conv::ConvImpl;
+use crate::explore::{argmax, Exploration, QSource};
+use crate::io::{load_f32_tensors, save_f32_tensors, write_atomic};
+use crate::learner::{Learner, UpdateStats};
+use crate::qnet::{param_shapes, ObsShape, QNetwork, PARAM_NAMES};
+use crate::replay::{u8_to_unit, Batch, ReplayBuffer};
+use crate::{AgentConfig, AgentError, TargetUpdate};
+use candle_core::{Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Metadata key values marking a skyfollow policy file.
+const POLICY_FORMAT: &str = "skyfollow-d3qn-policy";
+const CHECKPOINT_VERSION: u32 = 1;
+
+/// A D3QN agent: networks, optimizer, replay buffer, exploration and RNGs.
+pub struct Agent {
+    cfg: AgentConfig,
+    shape: ObsShape,
+    n_actions: usize,
+    total_steps: u64,
+    pub(crate) learner: Learner,
+    pub(crate) replay: ReplayBuffer,
+    exploration: Box<dyn Exploration>,
+    act_rng: ChaCha8Rng,
+    sample_rng: ChaCha8Rng,
+    batch: Batch,
+}
+
+/// Serialisable ChaCha8 position.
+#[derive(Serialize, Deserialize)]
+struct RngState {
+    seed: [u8; 32],
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    fn of(r: &ChaCha8Rng) -> Self {
+        Self {
+            seed: r.get_seed(),
+            stream: r.get_stream(),
+            word_pos: r.get_word_pos().to_string(),
+        }
+    }
+    fn restore(&self) -> Result<ChaCha8Rng, AgentError> {
+        let mut r = ChaCha8Rng::from_seed(self.seed);
+        r.set_stream(self.stream);
+        r.set_word_pos(self.word_pos.parse().map_err(|_| {
+            AgentError::Format(format!("rng word_pos {:?} is not a number", self.word_pos))
+        })?);
+        Ok(r)
+    }
+}
+
+/// The small state file of a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct AgentState {
+    version: u32,
+    obs_shape: ObsShape,
+    n_actions: usize,
+    total_steps: u64,
+    adam_steps: u64,
+    act_rng: RngState,
+    sample_rng: RngState,
+    exploration_name: String,
+    exploration: serde_json::Value,
+    has_replay: bool,
+}
+
+fn stream(seed: u64, s: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(s);
+    r
+}
+
+impl Agent {
+    /// A new agent on the CPU for observations of `shape`, `n_actions`
+    /// actions and a run of `total_steps` steps (exploration schedules are
+    /// fractions of it). Everything random flows from `seed`.
+    pub fn new(
+        cfg: AgentConfig,
+        shape: ObsShape,
+        n_actions: usize,
+        total_steps: u64,
+        seed: u64,
+    ) -> Result<Self, AgentError> {
+        Self::new_on(cfg, shape, n_actions, total_steps, seed, &Device::Cpu)
+    }
+
+    /// Like [`Self::new`] on a given device.
+    pub fn new_on(
+        cfg: AgentConfig,
+        shape: ObsShape,
+        n_actions: usize,
+        total_steps: u64,
+        seed: u64,
+        device: &Device,
+    ) -> Result<Self, AgentError> {
+        cfg.validate()?;
+        let conv = ConvImpl::resolve(cfg.conv, device);
+        let learner = Learner::new(&cfg, shape, n_actions, conv, device, &mut stream(seed, 0))?;
+        let exploration = crate::explore::from_config(&cfg.exploration, total_steps)?;
+        let replay = ReplayBuffer::new(shape.frames, shape.frame_len(), cfg.buffer_size);
+        Ok(Self {
+            cfg,
+            shape,
+            n_actions,
+            total_steps,
+            learner,
+            replay,
+            exploration,
+            act_rng: stream(seed, 1),
+            sample_rng: stream(seed, 2),
+            batch: Batch::default(),
+        })
+    }
+
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+    pub fn obs_shape(&self) -> ObsShape {
+        self.shape
+    }
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+    /// The convolution implementation in use.
+    pub fn conv_impl(&self) -> ConvImpl {
+        self.learner.online().conv_impl()
+    }
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+    /// Gradient updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.learner.adam.steps()
+    }
+
+    fn to_unit(&self, obs: &[u8]) -> Result<Vec<f32>, AgentError> {
+        if obs.len() != self.shape.len() {
+            return Err(AgentError::Shape(format!(
+                "observation has {} bytes, expected {} ({}x{}x{})",
+                obs.len(),
+                self.shape.len(),
+                self.shape.frames,
+                self.shape.height,
+                self.shape.width
+            )));
+        }
+        let mut v = vec![0.0; obs.len()];
+        u8_to_unit(obs, &mut v);
+        Ok(v)
+    }
+
+    /// Chooses the action for a stacked u8 observation `[k, H, W]` at global
+    /// `step` with the exploration strategy; returns it and whether it was exploratory.
+    pub fn act(&mut self, obs: &[u8], step: u64) -> Result<(usize, bool), AgentError> {
+        let x = self.to_unit(obs)?;
+        let mut src = LazyQ {
+            learner: &self.learner,
+            obs: &x,
+        };
+        let c = self
+            .exploration
+            .choose(step, self.n_actions, &mut src, &mut self.act_rng)?;
+        Ok((c.action, c.explored))
+    }
+
+    /// The greedy action (evaluation).
+    pub fn act_greedy(&self, obs: &[u8]) -> Result<usize, AgentError> {
+        Ok(argmax(&self.q_values(obs)?))
+    }
+
+    /// Online Q-values of a stacked u8 observation.
+    pub fn q_values(&self, obs: &[u8]) -> Result<Vec<f32>, AgentError> {
+        Ok(self.learner.online().q_values(&self.to_unit(obs)?)?)
+    }
+
+    /// `|Q_online(s, a) - Q_target(s, a)|` per action.
+    pub fn convergence_errors(&self, obs: &[u8]) -> Result<Vec<f32>, AgentError> {
+        self.learner.convergence_errors(&self.to_unit(obs)?)
+    }
+
+    /// Records the first frame (`[H, W]` u8) of an episode.
+    pub fn observe_reset(&mut self, frame: &[u8]) -> Result<(), AgentError> {
+        self.replay.push_reset(frame)
+    }
+
+    /// Records a step: action, reward, the newest frame after it and how the episode ended.
+    pub fn observe_step(
+        &mut self,
+        action: usize,
+        reward: f32,
+        frame_after: &[u8],
+        terminated: bool,
+        truncated: bool,
+    ) -> Result<(), AgentError> {
+        if action >= self.n_actions {
+            return Err(AgentError::Shape(format!(
+                "action {action}: expected < {}",
+                self.n_actions
+            )));
+        }
+        self.replay
+            .push_step(action as u32, reward, frame_after, terminated, truncated)
+    }
+
+    /// Call once per environment step (after `observe_step`): from
+    /// `learning_starts` on, one update every `train_frequency` steps, and
+    /// the target update rule (hard copy every N steps, or soft after each update).
+    pub fn train_step(&mut self, step: u64) -> Result<Option<UpdateStats>, AgentError> {
+        if step < self.cfg.learning_starts || !self.replay.can_sample() {
+            return Ok(None);
+        }
+        let mut stats = None;
+        if step % self.cfg.train_frequency == 0 {
+            self.replay
+                .sample_into(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch)?;
+            let s = self.learner.update(&self.batch)?;
+            self.exploration.observe_td_errors(&s.td_errors);
+            stats = Some(s);
+        }
+        if let TargetUpdate::Hard { every } = self.cfg.target_update {
+            if step % every == 0 {
+                self.learner.sync_target()?;
+            }
+        }
+        Ok(stats)
+    }
+
+    /// The exploration strategy's diagnostics over the current window.
+    pub fn diagnostics(&self) -> Vec<(&'static str, f64)> {
+        self.exploration.diagnostics()
+    }
+
+    /// Starts a new diagnostics window (call at each episode start).
+    pub fn reset_diagnostics(&mut self) {
+        self.exploration.reset_window();
+    }
+
+    /// The exploration strategy's name.
+    pub fn exploration_name(&self) -> &'static str {
+        self.exploration.name()
+    }
+
+    fn policy_meta(&self) -> HashMap<String, String> {
+        [
+            ("format", POLICY_FORMAT.to_string()),
+            ("frames", self.shape.frames.to_string()),
+            ("height", self.shape.height.to_string()),
+            ("width", self.shape.width.to_string()),
+            ("n_actions", self.n_actions.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// Saves the online network as a policy file (safetensors with the obs
+    /// shape and action count in its metadata), atomically.
+    pub fn save_weights(&self, path: &Path) -> Result<(), AgentError> {
+        save_f32_tensors(
+            path,
+            &net_tensors(self.learner.online())?,
+            self.policy_meta(),
+        )
+    }
+
+    /// Writes a checkpoint into `dir` (created if needed): `online.safetensors`,
+    /// `target.safetensors`, `optimizer.safetensors`, `replay.safetensors`
+    /// (with `save_replay`) and `agent_state.json`, each atomically; the
+    /// state file is written last.
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<(), AgentError> {
+        std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
+        let meta = self.policy_meta();
+        save_f32_tensors(
+            &dir.join("online.safetensors"),
+            &net_tensors(self.learner.online())?,
+            meta.clone(),
+        )?;
+        save_f32_tensors(
+            &dir.join("target.safetensors"),
+            &net_tensors(self.learner.target())?,
+            meta.clone(),
+        )?;
+        let shapes = param_shapes(self.shape, self.n_actions)?;
+        save_f32_tensors(
+            &dir.join("optimizer.safetensors"),
+            &self.learner.adam.named(&PARAM_NAMES, &shapes),
+            meta,
+        )?;
+        if self.cfg.save_replay {
+            self.replay.save(&dir.join("replay.safetensors"))?;
+        }
+        let st = AgentState {
+            version: CHECKPOINT_VERSION,
+            obs_shape: self.shape,
+            n_actions: self.n_actions,
+            total_steps: self.total_steps,
+            adam_steps: self.learner.adam.steps(),
+            act_rng: RngState::of(&self.act_rng),
+            sample_rng: RngState::of(&self.sample_rng),
+            exploration_name: self.exploration.name().to_string(),
+            exploration: self.exploration.state(),
+            has_replay: self.cfg.save_replay,
+        };
+        let json = serde_json::to_vec_pretty(&st)?;
+        write_atomic(&dir.join("agent_state.json"), |w| {
+            Ok(std::io::Write::write_all(w, &json)?)
+        })
+    }
+
+    /// Restores a checkpoint written by [`Self::save_checkpoint`] into an
+    /// agent built with the same config, shape and action count. Without a
+    /// saved replay buffer the buffer is left as it is (resume is then not exact).
+    pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), AgentError> {
+        let p = dir.join("agent_state.json");
+        let bytes = std::fs::read(&p).map_err(|e| AgentError::io(&p, e))?;
+        let st: AgentState = serde_json::from_slice(&bytes)
+            .map_err(|e| AgentError::Format(format!("{}: {e}", p.display())))?;
+        if st.version != CHECKPOINT_VERSION {
+            return Err(AgentError::Format(format!(
+                "{}: checkpoint version {}, expected {CHECKPOINT_VERSION}",
+                p.display(),
+                st.version
+            )));
+        }
+        if st.obs_shape != self.shape || st.n_actions != self.n_actions {
+            return Err(AgentError::Format(format!(
+                "{}: checkpoint is for obs {:?} with {} actions, this agent has {:?} with {}",
+                p.display(),
+                st.obs_shape,
+                st.n_actions,
+                self.shape,
+                self.n_actions
+            )));
+        }
+        if st.exploration_name != self.exploration.name() {
+            return Err(AgentError::Format(format!(
+                "{}: checkpoint explores with {:?}, the config says {:?}",
+                p.display(),
+                st.exploration_name,
+                self.exploration.name()
+            )));
+        }
+        load_net(self.learner.online(), &dir.join("online.safetensors"))?;
+        load_net(self.learner.target(), &dir.join("target.safetensors"))?;
+        let (opt, _) = load_f32_tensors(&dir.join("optimizer.safetensors"))?;
+        let mut opt = opt;
+        self.learner
+            .adam
+            .restore(st.adam_steps, &PARAM_NAMES, |k| {
+                opt.remove(k).map(|(_, d)| d)
+            })?;
+        if st.has_replay {
+            self.replay.load(&dir.join("replay.safetensors"))?;
+        }
+        self.exploration.load_state(&st.exploration)?;
+        self.act_rng = st.act_rng.restore()?;
+        self.sample_rng = st.sample_rng.restore()?;
+        self.total_steps = st.total_steps;
+        Ok(())
+    }
+}
+
+/// Lazily evaluates the networks for the exploration strategy.
+struct LazyQ<'a> {
+    learner: &'a Learner,
+    obs: &'a [f32],
+}
+
+impl QSource for LazyQ<'_> {
+    fn q_values(&mut self) -> Result<Vec<f32>, AgentError> {
+        Ok(self.learner.online().q_values(self.obs)?)
+    }
+    fn convergence_errors(&mut self) -> Result<Vec<f32>, AgentError> {
+        self.learner.convergence_errors(self.obs)
+    }
+}
+
+fn net_tensors(net: &QNetwork) -> Result<crate::io::NamedF32, AgentError> {
+    net.named_tensors()
+        .into_iter()
+        .map(|(n, t)| Ok((n, t.dims().to_vec(), t.flatten_all()?.to_vec1::<f32>()?)))
+        .collect()
+}
+
+fn load_net(net: &QNetwork, path: &Path) -> Result<(), AgentError> {
+    let (t, _) = load_f32_tensors(path)?;
+    let dev = net.device().clone();
+    net.load_named(|n| {
+        t.get(n)
+            .and_then(|(s, d)| Tensor::from_slice(d, s.as_slice(), &dev).ok())
+    })
+    .map_err(|e| AgentError::Format(format!("{}: {e}", path.display())))
+}
+
+/// A trained policy loaded for evaluation: the online network only.
+pub struct Policy {
+    net: QNetwork,
+}
+
+impl Policy {
+    /// Loads a policy file written by [`Agent::save_weights`] (or a
+    /// checkpoint's `online.safetensors`). Its metadata must say it was made
+    /// for observations of `shape` and `n_actions` actions; a mismatch is an
+    /// error that names both.
+    pub fn load(path: &Path, shape: ObsShape, n_actions: usize) -> Result<Self, AgentError> {
+        let (_, meta) = load_f32_tensors(path)?;
+        let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "missing".into());
+        if get("format") != POLICY_FORMAT {
+            return Err(AgentError::Format(format!(
+                "{}: not a skyfollow D3QN policy (format {:?}, expected {POLICY_FORMAT:?})",
+                path.display(),
+                get("format")
+            )));
+        }
+        let file = format!(
+            "{}x{}x{} with {} actions",
+            get("frames"),
+            get("height"),
+            get("width"),
+            get("n_actions")
+        );
+        let want = format!(
+            "{}x{}x{} with {} actions",
+            shape.frames, shape.height, shape.width, n_actions
+        );
+        if file != want {
+            return Err(AgentError::Format(format!(
+                "{}: policy was trained on observations {file}, but this task has {want}",
+                path.display()
+            )));
+        }
+        let device = Device::Cpu;
+        let conv = ConvImpl::resolve(crate::ConvChoice::Auto, &device);
+        let net = QNetwork::new(
+            shape,
+            n_actions,
+            conv,
+            &device,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        )?;
+        load_net(&net, path)?;
+        Ok(Self { net })
+    }
+
+    /// Online Q-values of a stacked u8 observation.
+    pub fn q_values(&self, obs: &[u8]) -> Result<Vec<f32>, AgentError> {
+        let s = self.net.shape();
+        if obs.len() != s.len() {
+            return Err(AgentError::Shape(format!(
+                "observation has {} bytes, expected {}",
+                obs.len(),
+                s.len()
+            )));
+        }
+        let mut x = vec![0.0; obs.len()];
+        u8_to_unit(obs, &mut x);
+        Ok(self.net.q_values(&x)?)
+    }
+
+    /// The greedy action.
+    pub fn act(&self, obs: &[u8]) -> Result<usize, AgentError> {
+        Ok(argmax(&self.q_values(obs)?))
+    }
+}

@@ -1,0 +1,274 @@
+//! Agent hyper-parameters as data: the `[agent]` section of a run config.
+//!
+//! Every field has a documented default; unknown keys are rejected so that a
+//! typo in a config file is an error, not a silently ignored setting.
+
+use serde::{Deserialize, Serialize};
+
+/// Hyper-parameters of the D3QN learner, its replay buffer and its exploration.
+///
+/// Defaults follow CleanRL's Atari DQN where Xie et al. are silent, scaled to
+/// a laptop-sized run (smaller buffer, earlier start).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// Adam learning rate. Default `1e-4` (Xie et al.).
+    pub learning_rate: f64,
+    /// Adam first-moment decay. Default `0.9`.
+    pub adam_beta1: f64,
+    /// Adam second-moment decay. Default `0.999`.
+    pub adam_beta2: f64,
+    /// Adam denominator epsilon. Default `1e-8` (PyTorch's default).
+    pub adam_eps: f64,
+    /// Discount factor. Default `0.99`.
+    pub gamma: f64,
+    /// Transitions per gradient update. Default `32`.
+    pub batch_size: usize,
+    /// Replay capacity in frames (each step stores one frame; an episode start
+    /// stores one more). Default `50_000` (Xie et al.).
+    pub buffer_size: usize,
+    /// Environment steps before the first update (the buffer fills with
+    /// exploratory data first). Default `5_000`.
+    pub learning_starts: u64,
+    /// One gradient update every this many environment steps. Default `4`.
+    pub train_frequency: u64,
+    /// How the target network follows the online network. Default: hard copy every 1,000 steps.
+    pub target_update: TargetUpdate,
+    /// Clip the global gradient L2 norm to this value; `0` disables. Default `10.0`.
+    pub max_grad_norm: f64,
+    /// Huber (smooth-L1) loss threshold between the quadratic and linear parts. Default `1.0`.
+    pub huber_delta: f64,
+    /// Exploration strategy and its parameters. Default: linear epsilon decay.
+    pub exploration: ExplorationConfig,
+    /// Save the replay buffer with each checkpoint, so that resume is exact
+    /// (costs about `buffer_size * H * W` bytes on disk). Default `false`.
+    pub save_replay: bool,
+    /// Which convolution implementation the network uses. Default `auto`
+    /// (the fast CPU path on CPU, candle's own on CUDA).
+    pub conv: ConvChoice,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            learning_rate: 1e-4,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            gamma: 0.99,
+            batch_size: 32,
+            buffer_size: 50_000,
+            learning_starts: 5_000,
+            train_frequency: 4,
+            target_update: TargetUpdate::default(),
+            max_grad_norm: 10.0,
+            huber_delta: 1.0,
+            exploration: ExplorationConfig::default(),
+            save_replay: false,
+            conv: ConvChoice::Auto,
+        }
+    }
+}
+
+/// Target-network update rule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
+pub enum TargetUpdate {
+    /// Copy the online weights into the target every `every` environment steps
+    /// (CleanRL: 1,000).
+    Hard { every: u64 },
+    /// After each update, `target <- tau * online + (1 - tau) * target`
+    /// (Xie et al.: `tau = 0.001`).
+    Soft { tau: f64 },
+}
+
+impl Default for TargetUpdate {
+    fn default() -> Self {
+        TargetUpdate::Hard { every: 1_000 }
+    }
+}
+
+/// Convolution implementation behind the network's one convolution seam.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConvChoice {
+    /// `fast` on CPU, `candle` on CUDA.
+    Auto,
+    /// candle's own `conv2d` (the reference; the only one on CUDA).
+    Candle,
+    /// im2col/col2im on the `gemm` crate with a hand-written backward (CPU only).
+    Fast,
+}
+
+/// Exploration strategy, selected by `strategy` (`epsilon`, `adaptive-epsilon`
+/// or `convergence`), with the parameters of all three (each uses its own).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExplorationConfig {
+    /// `epsilon`, `adaptive-epsilon` or `convergence`. Default `epsilon`.
+    pub strategy: String,
+    /// `epsilon`: initial epsilon; `adaptive-epsilon`: epsilon before the first
+    /// update. Default `1.0`.
+    pub epsilon_start: f64,
+    /// `epsilon`: final epsilon. Default `0.05`.
+    pub epsilon_end: f64,
+    /// `epsilon`: fraction of the total training steps over which epsilon
+    /// decays linearly from start to end. Default `0.5`.
+    pub epsilon_fraction: f64,
+    /// `adaptive-epsilon` (VDBE): rate `delta` at which epsilon moves towards
+    /// `f(|TD|)`. Default `0.2`.
+    pub vdbe_delta: f64,
+    /// `adaptive-epsilon` (VDBE): inverse sensitivity `sigma` of
+    /// `f(x) = (1 - e^(-x/sigma)) / (1 + e^(-x/sigma))`. Default `1.0`.
+    pub vdbe_sigma: f64,
+    /// `convergence`: exploration time threshold `T'` as a fraction of the
+    /// total training steps; after it the agent only exploits. Default `0.5`.
+    pub convergence_fraction: f64,
+    /// `convergence`: an action whose normalised convergence error is below
+    /// this counts as converged. Default `0.5`.
+    pub convergence_delta: f64,
+    /// `convergence`: divide convergence errors by this fixed value instead of
+    /// the running scale. Default: unset (running scale).
+    pub convergence_scale: Option<f64>,
+    /// `convergence`: momentum of the running scale (an exponential moving
+    /// average of the mean convergence error). Default `0.99`.
+    pub convergence_scale_momentum: f64,
+}
+
+impl Default for ExplorationConfig {
+    fn default() -> Self {
+        Self {
+            strategy: "epsilon".to_string(),
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            epsilon_fraction: 0.5,
+            vdbe_delta: 0.2,
+            vdbe_sigma: 1.0,
+            convergence_fraction: 0.5,
+            convergence_delta: 0.5,
+            convergence_scale: None,
+            convergence_scale_momentum: 0.99,
+        }
+    }
+}
+
+impl AgentConfig {
+    /// Checks ranges, naming the bad value and what was expected.
+    pub fn validate(&self) -> Result<(), crate::AgentError> {
+        let bad = |name: &str, value: String, expected: &str| {
+            Err(crate::AgentError::Config(format!(
+                "agent.{name} = {value}: expected {expected}"
+            )))
+        };
+        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
+            return bad(
+                "learning_rate",
+                self.learning_rate.to_string(),
+                "a positive number",
+            );
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", self.gamma.to_string(), "a number in [0, 1]");
+        }
+        for (n, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return bad(n, v.to_string(), "a number in [0, 1)");
+            }
+        }
+        if !(self.adam_eps > 0.0) {
+            return bad("adam_eps", self.adam_eps.to_string(), "a positive number");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "0".into(), "at least 1");
+        }
+        if self.buffer_size < 2 {
+            return bad("buffer_size", self.buffer_size.to_string(), "at least 2");
+        }
+        if self.train_frequency == 0 {
+            return bad("train_frequency", "0".into(), "at least 1");
+        }
+        match self.target_update {
+            TargetUpdate::Hard { every: 0 } => {
+                return bad("target_update.every", "0".into(), "at least 1")
+            }
+            TargetUpdate::Soft { tau } if !(tau > 0.0 && tau <= 1.0) => {
+                return bad("target_update.tau", tau.to_string(), "a number in (0, 1]")
+            }
+            _ => {}
+        }
+        if !(self.max_grad_norm >= 0.0) {
+            return bad(
+                "max_grad_norm",
+                self.max_grad_norm.to_string(),
+                "0 (off) or a positive number",
+            );
+        }
+        if !(self.huber_delta > 0.0) {
+            return bad(
+                "huber_delta",
+                self.huber_delta.to_string(),
+                "a positive number",
+            );
+        }
+        self.exploration.validate()
+    }
+}
+
+impl ExplorationConfig {
+    /// Checks the strategy name and the parameters it uses.
+    pub fn validate(&self) -> Result<(), crate::AgentError> {
+        let bad = |name: &str, value: String, expected: &str| {
+            Err(crate::AgentError::Config(format!(
+                "agent.exploration.{name} = {value}: expected {expected}"
+            )))
+        };
+        if !crate::explore::STRATEGIES.contains(&self.strategy.as_str()) {
+            return bad(
+                "strategy",
+                format!("{:?}", self.strategy),
+                &format!("one of {}", crate::explore::STRATEGIES.join(", ")),
+            );
+        }
+        for (n, v) in [
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
+            ("epsilon_fraction", self.epsilon_fraction),
+            ("vdbe_delta", self.vdbe_delta),
+            ("convergence_fraction", self.convergence_fraction),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(n, v.to_string(), "a number in [0, 1]");
+            }
+        }
+        if !(self.vdbe_sigma > 0.0) {
+            return bad(
+                "vdbe_sigma",
+                self.vdbe_sigma.to_string(),
+                "a positive number",
+            );
+        }
+        if !(self.convergence_delta >= 0.0) {
+            return bad(
+                "convergence_delta",
+                self.convergence_delta.to_string(),
+                "a number >= 0",
+            );
+        }
+        if let Some(s) = self.convergence_scale {
+            if !(s > 0.0) {
+                return bad("convergence_scale", s.to_string(), "a positive number");
+            }
+        }
+        if !(0.0..1.0).contains(&self.convergence_scale_momentum) {
+            return bad(
+                "convergence_scale_momentum",
+                self.convergence_scale_momentum.to_string(),
+                "a number in [0, 1)",
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,129 @@
+//! Errors and atomic file writes.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Everything the agent can fail on, with the offending value named.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// A bad configuration value.
+    #[error("invalid agent config: {0}")]
+    Config(String),
+    /// Data of the wrong size (an observation, a frame, an action).
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+    /// A file that is not what it should be (checkpoint, policy, replay).
+    #[error("bad file: {0}")]
+    Format(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+    #[error("safetensors: {0}")]
+    SafeTensors(#[from] safetensors::SafeTensorError),
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+impl AgentError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        AgentError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Writes a file atomically: into `path.tmp` first, flushed, then renamed
+/// over `path`, so an interrupted write never leaves a truncated file.
+pub fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), AgentError>,
+) -> Result<(), AgentError> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let file = std::fs::File::create(&tmp).map_err(|e| AgentError::io(&tmp, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    f(&mut w)?;
+    w.flush().map_err(|e| AgentError::io(&tmp, e))?;
+    w.get_ref()
+        .sync_all()
+        .map_err(|e| AgentError::io(&tmp, e))?;
+    drop(w);
+    std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))
+}
+
+impl From<std::io::Error> for AgentError {
+    fn from(e: std::io::Error) -> Self {
+        AgentError::Io {
+            path: PathBuf::new(),
+            source: e,
+        }
+    }
+}
+
+/// Named f32 tensors as `(name, shape, data)`.
+pub type NamedF32 = Vec<(String, Vec<usize>, Vec<f32>)>;
+
+/// Writes f32 tensors and string metadata to a safetensors file, atomically.
+pub fn save_f32_tensors(
+    path: &Path,
+    tensors: &NamedF32,
+    meta: std::collections::HashMap<String, String>,
+) -> Result<(), AgentError> {
+    let bytes: Vec<Vec<u8>> = tensors
+        .iter()
+        .map(|(_, _, d)| d.iter().flat_map(|x| x.to_le_bytes()).collect())
+        .collect();
+    let views = tensors
+        .iter()
+        .zip(bytes.iter())
+        .map(|((n, s, _), b)| {
+            Ok((
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), b)?,
+            ))
+        })
+        .collect::<Result<Vec<_>, AgentError>>()?;
+    let out = safetensors::serialize(views, Some(meta))?;
+    write_atomic(path, |w| Ok(w.write_all(&out)?))
+}
+
+/// Reads every f32 tensor and the metadata of a safetensors file.
+pub fn load_f32_tensors(
+    path: &Path,
+) -> Result<
+    (
+        std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
+        std::collections::HashMap<String, String>,
+    ),
+    AgentError,
+> {
+    let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| {
+        AgentError::Format(format!("{}: not a safetensors file: {e}", path.display()))
+    })?;
+    let meta = header.metadata().clone().unwrap_or_default();
+    let st = safetensors::SafeTensors::deserialize(&bytes)?;
+    let mut out = std::collections::HashMap::new();
+    for (name, view) in st.tensors() {
+        if view.dtype() != safetensors::Dtype::F32 {
+            return Err(AgentError::Format(format!(
+                "{}: tensor {name:?} is {:?}, expected F32",
+                path.display(),
+                view.dtype()
+            )));
+        }
+        let data = view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        out.insert(name, (view.shape().to_vec(), data));
+    }
+    Ok((out, meta))
+}

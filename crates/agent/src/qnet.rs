@@ -1,0 +1,243 @@
+//! The dueling Q-network (Nature-DQN trunk, Xie et al.'s D3QN head).
+//!
+//! `conv 32 8x8/4 -> conv 64 4x4/2 -> conv 64 3x3/1` (ReLU after each), then
+//! two streams `flat -> 512 -> 1` (value) and `flat -> 512 -> |A|`
+//! (advantage), combined as `Q = V + A - mean(A)`.
+
+use crate::conv::{conv2d, ConvImpl};
+use crate::AgentError;
+use candle_core::{DType, Device, Result, Tensor, Var};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Shape of one observation: `frames` stacked single-channel `height x width` images.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ObsShape {
+    pub frames: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl ObsShape {
+    /// Values in one observation (`frames * height * width`).
+    pub fn len(&self) -> usize {
+        self.frames * self.height * self.width
+    }
+    /// Bytes of one frame.
+    pub fn frame_len(&self) -> usize {
+        self.height * self.width
+    }
+}
+
+/// `(out_channels, kernel, stride)` of the three convolutions.
+pub const CONV_LAYERS: [(usize, usize, usize); 3] = [(32, 8, 4), (64, 4, 2), (64, 3, 1)];
+/// Width of the hidden layer of each stream.
+pub const HIDDEN: usize = 512;
+
+/// Output spatial size of a valid convolution.
+pub fn conv_out(size: usize, kernel: usize, stride: usize) -> usize {
+    (size - kernel) / stride + 1
+}
+
+/// Names of the parameters, in the order of [`QNetwork::vars`].
+pub const PARAM_NAMES: [&str; 14] = [
+    "conv1.weight",
+    "conv1.bias",
+    "conv2.weight",
+    "conv2.bias",
+    "conv3.weight",
+    "conv3.bias",
+    "value1.weight",
+    "value1.bias",
+    "value2.weight",
+    "value2.bias",
+    "adv1.weight",
+    "adv1.bias",
+    "adv2.weight",
+    "adv2.bias",
+];
+
+/// The parameters' shapes (PyTorch layout: conv `[O, C, KH, KW]`, linear `[out, in]`).
+pub fn param_shapes(shape: ObsShape, n_actions: usize) -> Result<Vec<Vec<usize>>> {
+    let (flat, _) = trunk_dims(shape)?;
+    let mut v = Vec::new();
+    let mut c = shape.frames;
+    for (o, k, _) in CONV_LAYERS {
+        v.push(vec![o, c, k, k]);
+        v.push(vec![o]);
+        c = o;
+    }
+    for out in [1, n_actions] {
+        v.push(vec![HIDDEN, flat]);
+        v.push(vec![HIDDEN]);
+        v.push(vec![out, HIDDEN]);
+        v.push(vec![out]);
+    }
+    // Reorder to PARAM_NAMES: value1, value2, adv1, adv2 already in that order.
+    Ok(v)
+}
+
+/// Flattened trunk output size and the final spatial size, or an error
+/// naming the too-small input.
+pub fn trunk_dims(shape: ObsShape) -> Result<(usize, (usize, usize))> {
+    let (mut h, mut w) = (shape.height, shape.width);
+    for (_, k, s) in CONV_LAYERS {
+        if h < k || w < k {
+            candle_core::bail!(
+                "observation {}x{}x{} is too small for the Nature-DQN trunk: expected height and width of at least 36",
+                shape.frames,
+                shape.height,
+                shape.width
+            );
+        }
+        h = conv_out(h, k, s);
+        w = conv_out(w, k, s);
+    }
+    Ok((CONV_LAYERS[2].0 * h * w, (h, w)))
+}
+
+/// `Q = V + A - mean(A)` for `v: [B, 1]`, `a: [B, |A|]`.
+pub fn dueling_combine(v: &Tensor, a: &Tensor) -> Result<Tensor> {
+    let mean = a.mean_keepdim(1)?;
+    a.broadcast_sub(&mean)?.broadcast_add(v)
+}
+
+/// The online or target network: its parameters and the convolution it uses.
+pub struct QNetwork {
+    vars: Vec<Var>,
+    shape: ObsShape,
+    n_actions: usize,
+    conv: ConvImpl,
+}
+
+impl QNetwork {
+    /// A freshly initialised network (PyTorch's default init, U(-1/sqrt(fan_in),
+    /// 1/sqrt(fan_in)) for weights and biases), drawn from `rng` so the same
+    /// seed gives the same weights.
+    pub fn new(
+        shape: ObsShape,
+        n_actions: usize,
+        conv: ConvImpl,
+        device: &Device,
+        rng: &mut ChaCha8Rng,
+    ) -> std::result::Result<Self, AgentError> {
+        if n_actions == 0 {
+            return Err(AgentError::Config(
+                "n_actions = 0: expected at least 1 action".into(),
+            ));
+        }
+        if shape.frames == 0 {
+            return Err(AgentError::Config(
+                "observation frames = 0: expected at least 1".into(),
+            ));
+        }
+        let shapes =
+            param_shapes(shape, n_actions).map_err(|e| AgentError::Config(e.to_string()))?;
+        let mut vars = Vec::with_capacity(shapes.len());
+        for pair in shapes.chunks(2) {
+            let fan_in: usize = pair[0][1..].iter().product();
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            for s in pair {
+                let n: usize = s.iter().product();
+                let data: Vec<f32> = (0..n).map(|_| rng.gen_range(-bound..bound)).collect();
+                vars.push(Var::from_vec(data, s.clone(), device)?);
+            }
+        }
+        Ok(Self {
+            vars,
+            shape,
+            n_actions,
+            conv,
+        })
+    }
+
+    /// The parameters, in the order of [`PARAM_NAMES`].
+    pub fn vars(&self) -> &[Var] {
+        &self.vars
+    }
+    pub fn shape(&self) -> ObsShape {
+        self.shape
+    }
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+    pub fn conv_impl(&self) -> ConvImpl {
+        self.conv
+    }
+    pub fn device(&self) -> &Device {
+        self.vars[0].device()
+    }
+
+    /// Value `[B, 1]` and advantage `[B, |A|]` streams for `x: [B, k, H, W]`.
+    pub fn streams(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
+        let p = &self.vars;
+        let mut h = x.clone();
+        for (i, (_, _, s)) in CONV_LAYERS.iter().enumerate() {
+            h = conv2d(self.conv, &h, &p[2 * i], &p[2 * i + 1], *s, i > 0)?.relu()?;
+        }
+        let flat = h.flatten_from(1)?;
+        let lin = |x: &Tensor, w: &Var, b: &Var| x.matmul(&w.t()?)?.broadcast_add(b);
+        let v = lin(&lin(&flat, &p[6], &p[7])?.relu()?, &p[8], &p[9])?;
+        let a = lin(&lin(&flat, &p[10], &p[11])?.relu()?, &p[12], &p[13])?;
+        Ok((v, a))
+    }
+
+    /// Q-values `[B, |A|]` for `x: [B, k, H, W]` (f32 in `[0, 1]`).
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (v, a) = self.streams(x)?;
+        dueling_combine(&v, &a)
+    }
+
+    /// Q-values of one observation given as f32 values in `[0, 1]`.
+    pub fn q_values(&self, obs: &[f32]) -> Result<Vec<f32>> {
+        let s = self.shape;
+        let x = Tensor::from_slice(obs, (1, s.frames, s.height, s.width), self.device())?;
+        self.forward(&x)?.squeeze(0)?.to_vec1()
+    }
+
+    /// Copies all parameters of `other` (same shapes) into this network.
+    pub fn copy_from(&self, other: &QNetwork) -> Result<()> {
+        for (d, s) in self.vars.iter().zip(other.vars.iter()) {
+            d.set(s.as_tensor())?;
+        }
+        Ok(())
+    }
+
+    /// `self <- tau * other + (1 - tau) * self`.
+    pub fn soft_update_from(&self, other: &QNetwork, tau: f64) -> Result<()> {
+        for (d, s) in self.vars.iter().zip(other.vars.iter()) {
+            let mixed = ((s.as_tensor() * tau)? + (d.as_tensor() * (1.0 - tau))?)?;
+            d.set(&mixed)?;
+        }
+        Ok(())
+    }
+
+    /// The parameters as named tensors (for safetensors files).
+    pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
+        PARAM_NAMES
+            .iter()
+            .zip(self.vars.iter())
+            .map(|(n, v)| (n.to_string(), v.as_detached_tensor()))
+            .collect()
+    }
+
+    /// Loads parameters from named tensors, checking every name and shape.
+    pub fn load_named(
+        &self,
+        get: impl Fn(&str) -> Option<Tensor>,
+    ) -> std::result::Result<(), AgentError> {
+        for (n, v) in PARAM_NAMES.iter().zip(self.vars.iter()) {
+            let t = get(n).ok_or_else(|| AgentError::Format(format!("tensor {n:?} missing")))?;
+            if t.dims() != v.dims() {
+                return Err(AgentError::Format(format!(
+                    "tensor {n:?} has shape {:?}, expected {:?}",
+                    t.dims(),
+                    v.dims()
+                )));
+            }
+            let t = t.to_dtype(DType::F32)?.to_device(v.device())?;
+            v.set(&t)?;
+        }
+        Ok(())
+    }
+}

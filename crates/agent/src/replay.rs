@@ -1,0 +1,389 @@
+//! Replay buffer storing each frame once as u8.
+//!
+//! A stacked observation of `k` frames is rebuilt by index, so one transition
+//! costs about `H * W` bytes instead of `2 * k * H * W * 4`. Slots form a ring
+//! of frames; a slot pushed by [`ReplayBuffer::push_reset`] starts an episode
+//! and a slot pushed by [`ReplayBuffer::push_step`] ends a transition (it
+//! holds the frame after the action, and the action, reward and flags). A
+//! stack ending at a slot walks back at most `k - 1` slots but never past the
+//! episode's first frame, which it repeats instead (as the Env's reset stack
+//! does), so stacks never mix episodes.
+
+use crate::AgentError;
+use rand::Rng;
+use safetensors::tensor::{Dtype, TensorView};
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
+
+/// A sampled minibatch, ready for the network.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// `[B, k, H, W]` observations as f32 in `[0, 1]`.
+    pub obs: Vec<f32>,
+    /// `[B, k, H, W]` next observations as f32 in `[0, 1]`.
+    pub next_obs: Vec<f32>,
+    pub actions: Vec<u32>,
+    pub rewards: Vec<f32>,
+    /// 1.0 where the episode ended by termination (no bootstrap).
+    pub terminated: Vec<f32>,
+    /// 1.0 where the episode was cut by the time limit (bootstraps).
+    pub truncated: Vec<f32>,
+}
+
+impl Batch {
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+}
+
+/// Ring buffer of u8 frames with per-slot transition data.
+pub struct ReplayBuffer {
+    frames_per_stack: usize,
+    frame_len: usize,
+    capacity: usize,
+    frames: Vec<u8>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    /// bit 0: episode start, bit 1: terminated, bit 2: truncated.
+    flags: Vec<u8>,
+    /// Slots ever pushed; slot of absolute index `i` is `i % capacity`.
+    total: u64,
+}
+
+const START: u8 = 1;
+const TERMINATED: u8 = 2;
+const TRUNCATED: u8 = 4;
+
+/// u8 pixel to network input: `v / 255`.
+const fn lut() -> [f32; 256] {
+    let mut t = [0.0f32; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = i as f32 / 255.0;
+        i += 1;
+    }
+    t
+}
+static TO_F32: [f32; 256] = lut();
+
+/// Converts u8 pixels to f32 in `[0, 1]`.
+pub fn u8_to_unit(src: &[u8], dst: &mut [f32]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = TO_F32[*s as usize];
+    }
+}
+
+impl ReplayBuffer {
+    /// An empty buffer for stacks of `frames_per_stack` frames of `frame_len`
+    /// bytes, holding at most `capacity` frames.
+    pub fn new(frames_per_stack: usize, frame_len: usize, capacity: usize) -> Self {
+        Self {
+            frames_per_stack,
+            frame_len,
+            capacity,
+            frames: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            flags: Vec::new(),
+            total: 0,
+        }
+    }
+
+    /// Memory per stored transition: one frame plus action, reward and flags.
+    pub fn bytes_per_transition(&self) -> usize {
+        self.frame_len + std::mem::size_of::<u32>() + std::mem::size_of::<f32>() + 1
+    }
+
+    /// Frames currently held.
+    pub fn len(&self) -> usize {
+        self.total.min(self.capacity as u64) as usize
+    }
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    fn check_frame(&self, frame: &[u8]) -> Result<(), AgentError> {
+        if frame.len() != self.frame_len {
+            return Err(AgentError::Shape(format!(
+                "replay frame has {} bytes, expected {} (H*W)",
+                frame.len(),
+                self.frame_len
+            )));
+        }
+        Ok(())
+    }
+
+    fn push(&mut self, frame: &[u8], action: u32, reward: f32, flags: u8) {
+        let slot = (self.total % self.capacity as u64) as usize;
+        if self.flags.len() < self.capacity {
+            self.frames.extend_from_slice(frame);
+            self.actions.push(action);
+            self.rewards.push(reward);
+            self.flags.push(flags);
+        } else {
+            self.frames[slot * self.frame_len..(slot + 1) * self.frame_len].copy_from_slice(frame);
+            self.actions[slot] = action;
+            self.rewards[slot] = reward;
+            self.flags[slot] = flags;
+        }
+        self.total += 1;
+    }
+
+    /// Starts an episode with its first frame.
+    pub fn push_reset(&mut self, frame: &[u8]) -> Result<(), AgentError> {
+        self.check_frame(frame)?;
+        self.push(frame, 0, 0.0, START);
+        Ok(())
+    }
+
+    /// Records one step: the action taken, its reward, the frame after it and
+    /// how the episode ended (if it did).
+    pub fn push_step(
+        &mut self,
+        action: u32,
+        reward: f32,
+        frame_after: &[u8],
+        terminated: bool,
+        truncated: bool,
+    ) -> Result<(), AgentError> {
+        self.check_frame(frame_after)?;
+        if self.total == 0 {
+            return Err(AgentError::Shape(
+                "replay push_step before any push_reset".into(),
+            ));
+        }
+        let f = if terminated { TERMINATED } else { 0 } | if truncated { TRUNCATED } else { 0 };
+        self.push(frame_after, action, reward, f);
+        Ok(())
+    }
+
+    fn slot(&self, abs: u64) -> usize {
+        (abs % self.capacity as u64) as usize
+    }
+
+    fn oldest(&self) -> u64 {
+        self.total - self.len() as u64
+    }
+
+    /// Absolute indices of the `k` frames of the stack ending at `end`, oldest first.
+    fn stack_indices(&self, end: u64, out: &mut [u64]) {
+        let k = self.frames_per_stack;
+        let mut cur = end;
+        out[k - 1] = cur;
+        for i in (0..k - 1).rev() {
+            if self.flags[self.slot(cur)] & START == 0 && cur > self.oldest() {
+                cur -= 1;
+            }
+            out[i] = cur;
+        }
+    }
+
+    /// Writes the stack ending at absolute index `end` as u8 `[k, H, W]`.
+    pub fn stack_u8(&self, end: u64, out: &mut [u8]) {
+        let mut idx = vec![0u64; self.frames_per_stack];
+        self.stack_indices(end, &mut idx);
+        for (i, a) in idx.iter().enumerate() {
+            let s = self.slot(*a);
+            out[i * self.frame_len..(i + 1) * self.frame_len]
+                .copy_from_slice(&self.frames[s * self.frame_len..(s + 1) * self.frame_len]);
+        }
+    }
+
+    fn stack_f32(&self, end: u64, idx: &mut [u64], out: &mut [f32]) {
+        self.stack_indices(end, idx);
+        for (i, a) in idx.iter().enumerate() {
+            let s = self.slot(*a);
+            u8_to_unit(
+                &self.frames[s * self.frame_len..(s + 1) * self.frame_len],
+                &mut out[i * self.frame_len..(i + 1) * self.frame_len],
+            );
+        }
+    }
+
+    /// Whether the transition ending at absolute index `t` is sampleable: a
+    /// step slot whose previous frame and whole observation stack are still held.
+    fn valid(&self, t: u64) -> bool {
+        if t <= self.oldest() || t >= self.total || self.flags[self.slot(t)] & START != 0 {
+            return false;
+        }
+        // The observation stack ends at t-1; it must not reach back past the
+        // oldest held frame unless it meets its episode start first.
+        let mut cur = t - 1;
+        for _ in 0..self.frames_per_stack - 1 {
+            if self.flags[self.slot(cur)] & START != 0 {
+                return true;
+            }
+            if cur == self.oldest() {
+                return false;
+            }
+            cur -= 1;
+        }
+        true
+    }
+
+    /// Whether at least one transition can be sampled. Looks only at the
+    /// newest slots: the newest step slot is valid unless the buffer is tiny.
+    pub fn can_sample(&self) -> bool {
+        let window = 4 * self.frames_per_stack as u64 + 4;
+        let lo = (self.oldest() + 1).max(self.total.saturating_sub(window));
+        (lo..self.total).any(|t| self.valid(t))
+    }
+
+    /// Samples `batch` transitions uniformly (with replacement) using `rng`.
+    pub fn sample(&self, batch: usize, rng: &mut impl Rng) -> Result<Batch, AgentError> {
+        let mut out = Batch::default();
+        self.sample_into(batch, rng, &mut out)?;
+        Ok(out)
+    }
+
+    /// Like [`Self::sample`], reusing `out`'s allocations.
+    pub fn sample_into(
+        &self,
+        batch: usize,
+        rng: &mut impl Rng,
+        out: &mut Batch,
+    ) -> Result<(), AgentError> {
+        if !self.can_sample() {
+            return Err(AgentError::Shape(
+                "replay buffer holds no complete transition yet".into(),
+            ));
+        }
+        let obs_len = self.frames_per_stack * self.frame_len;
+        out.obs.resize(batch * obs_len, 0.0);
+        out.next_obs.resize(batch * obs_len, 0.0);
+        out.actions.clear();
+        out.rewards.clear();
+        out.terminated.clear();
+        out.truncated.clear();
+        let mut idx = vec![0u64; self.frames_per_stack];
+        for i in 0..batch {
+            let t = loop {
+                let t = rng.gen_range(self.oldest() + 1..self.total);
+                if self.valid(t) {
+                    break t;
+                }
+            };
+            let s = self.slot(t);
+            self.stack_f32(
+                t - 1,
+                &mut idx,
+                &mut out.obs[i * obs_len..(i + 1) * obs_len],
+            );
+            self.stack_f32(
+                t,
+                &mut idx,
+                &mut out.next_obs[i * obs_len..(i + 1) * obs_len],
+            );
+            out.actions.push(self.actions[s]);
+            out.rewards.push(self.rewards[s]);
+            out.terminated.push(if self.flags[s] & TERMINATED != 0 {
+                1.0
+            } else {
+                0.0
+            });
+            out.truncated.push(if self.flags[s] & TRUNCATED != 0 {
+                1.0
+            } else {
+                0.0
+            });
+        }
+        Ok(())
+    }
+
+    /// Saves the whole buffer (frames, transition data, position) to a safetensors file.
+    pub fn save(&self, path: &Path) -> Result<(), AgentError> {
+        let n = self.flags.len();
+        let total = self.total.to_le_bytes();
+        let actions: Vec<u8> = self.actions.iter().flat_map(|a| a.to_le_bytes()).collect();
+        let rewards: Vec<u8> = self.rewards.iter().flat_map(|a| a.to_le_bytes()).collect();
+        let tensors = vec![
+            (
+                "frames",
+                TensorView::new(Dtype::U8, vec![n, self.frame_len], &self.frames)?,
+            ),
+            ("actions", TensorView::new(Dtype::U32, vec![n], &actions)?),
+            ("rewards", TensorView::new(Dtype::F32, vec![n], &rewards)?),
+            ("flags", TensorView::new(Dtype::U8, vec![n], &self.flags)?),
+            ("total", TensorView::new(Dtype::U64, vec![1], &total)?),
+        ];
+        let meta: HashMap<String, String> = [
+            ("format".to_string(), "skyfollow-replay".to_string()),
+            (
+                "frames_per_stack".to_string(),
+                self.frames_per_stack.to_string(),
+            ),
+            ("frame_len".to_string(), self.frame_len.to_string()),
+            ("capacity".to_string(), self.capacity.to_string()),
+        ]
+        .into();
+        crate::io::write_atomic(path, |w| {
+            let bytes = safetensors::serialize(tensors, Some(meta))?;
+            w.write_all(&bytes)?;
+            Ok(())
+        })
+    }
+
+    /// Loads a buffer saved by [`Self::save`]; its geometry must match this one's.
+    pub fn load(&mut self, path: &Path) -> Result<(), AgentError> {
+        let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
+        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        let want = [
+            ("frames_per_stack", self.frames_per_stack),
+            ("frame_len", self.frame_len),
+            ("capacity", self.capacity),
+        ];
+        for (k, v) in want {
+            let got = meta.get(k).map(String::as_str).unwrap_or("missing");
+            if got != v.to_string() {
+                return Err(AgentError::Format(format!(
+                    "{}: replay {k} is {got}, expected {v}",
+                    path.display()
+                )));
+            }
+        }
+        let st = safetensors::SafeTensors::deserialize(&bytes)?;
+        let get = |name: &str| {
+            st.tensor(name)
+                .map(|t| t.data().to_vec())
+                .map_err(|e| AgentError::Format(format!("{}: {name}: {e}", path.display())))
+        };
+        let frames = get("frames")?;
+        let actions: Vec<u32> = get("actions")?
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        let rewards: Vec<f32> = get("rewards")?
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        let flags = get("flags")?;
+        let total = u64::from_le_bytes(
+            get("total")?
+                .try_into()
+                .map_err(|_| AgentError::Format(format!("{}: bad total", path.display())))?,
+        );
+        let n = flags.len();
+        if frames.len() != n * self.frame_len
+            || actions.len() != n
+            || rewards.len() != n
+            || n > self.capacity
+            || (total as usize) < n
+        {
+            return Err(AgentError::Format(format!(
+                "{}: inconsistent replay tensors",
+                path.display()
+            )));
+        }
+        self.frames = frames;
+        self.actions = actions;
+        self.rewards = rewards;
+        self.flags = flags;
+        self.total = total;
+        Ok(())
+    }
+}

@@ -1,0 +1,141 @@
+use crate::replay::ReplayBuffer;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// A 1-pixel frame whose value encodes (episode, step), so a stack shows
+/// exactly which frames it was built from.
+fn px(ep: u8, t: u8) -> [u8; 1] {
+    [ep * 50 + t]
+}
+
+fn fill(buf: &mut ReplayBuffer, episodes: &[usize]) {
+    for (ep, len) in episodes.iter().enumerate() {
+        buf.push_reset(&px(ep as u8, 0)).unwrap();
+        for t in 1..=*len {
+            let last = t == *len;
+            buf.push_step(
+                t as u32 % 3,
+                t as f32,
+                &px(ep as u8, t as u8),
+                last && ep % 2 == 0,
+                last && ep % 2 == 1,
+            )
+            .unwrap();
+        }
+    }
+}
+
+#[test]
+fn stacks_repeat_the_first_frame_and_never_mix_episodes() {
+    let mut buf = ReplayBuffer::new(4, 1, 1000);
+    fill(&mut buf, &[5, 2, 6]);
+    let mut out = [0u8; 4];
+    // Absolute indices: episode 0 at 0..=5, episode 1 at 6..=8, episode 2 at 9..=15.
+    buf.stack_u8(0, &mut out);
+    assert_eq!(
+        out,
+        [0, 0, 0, 0],
+        "reset stack = k copies of the first frame"
+    );
+    buf.stack_u8(2, &mut out);
+    assert_eq!(out, [0, 0, 1, 2]);
+    buf.stack_u8(5, &mut out);
+    assert_eq!(out, [2, 3, 4, 5]);
+    buf.stack_u8(7, &mut out);
+    assert_eq!(
+        out,
+        [50, 50, 50, 51],
+        "episode 1 does not reach into episode 0"
+    );
+    buf.stack_u8(10, &mut out);
+    assert_eq!(out, [100, 100, 100, 101]);
+}
+
+#[test]
+fn sampled_transitions_stay_inside_one_episode() {
+    let mut buf = ReplayBuffer::new(3, 1, 1000);
+    fill(&mut buf, &[4, 1, 7, 3]);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let b = buf.sample(200, &mut rng).unwrap();
+    for i in 0..200 {
+        let obs: Vec<u8> = b.obs[i * 3..i * 3 + 3]
+            .iter()
+            .map(|v| (v * 255.0).round() as u8)
+            .collect();
+        let next: Vec<u8> = b.next_obs[i * 3..i * 3 + 3]
+            .iter()
+            .map(|v| (v * 255.0).round() as u8)
+            .collect();
+        let ep = next[2] / 50;
+        assert!(
+            obs.iter().chain(&next).all(|v| v / 50 == ep),
+            "mixed episodes: {obs:?} -> {next:?}"
+        );
+        // next_obs is obs shifted by one step.
+        assert_eq!(next[2], obs[2] + 1);
+        assert_eq!(b.rewards[i], (next[2] % 50) as f32);
+        assert_eq!(b.actions[i], (next[2] % 50) as u32 % 3);
+        let len = [4u8, 1, 7, 3][ep as usize];
+        let last = next[2] % 50 == len;
+        assert_eq!(b.terminated[i], (last && ep % 2 == 0) as u8 as f32);
+        assert_eq!(b.truncated[i], (last && ep % 2 == 1) as u8 as f32);
+    }
+}
+
+#[test]
+fn wrapped_ring_never_builds_stacks_from_overwritten_frames() {
+    let mut buf = ReplayBuffer::new(4, 1, 10);
+    fill(&mut buf, &[30]); // one long episode: only steps 21..=30 remain
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let b = buf.sample(100, &mut rng).unwrap();
+    for i in 0..100 {
+        let obs: Vec<u8> = b.obs[i * 4..i * 4 + 4]
+            .iter()
+            .map(|v| (v * 255.0).round() as u8)
+            .collect();
+        assert!(
+            obs.windows(2).all(|w| w[1] == w[0] + 1),
+            "stack not consecutive: {obs:?}"
+        );
+        assert!(obs[0] >= 21);
+    }
+    assert_eq!(buf.len(), 10);
+}
+
+#[test]
+fn sampling_is_seeded_and_save_load_round_trips() {
+    let mut buf = ReplayBuffer::new(2, 6, 50);
+    for ep in 0..5u8 {
+        buf.push_reset(&[ep; 6]).unwrap();
+        for t in 0..12u8 {
+            buf.push_step(t as u32, t as f32 * 0.5, &[ep * 20 + t; 6], t == 11, false)
+                .unwrap();
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("replay.safetensors");
+    buf.save(&path).unwrap();
+    let mut back = ReplayBuffer::new(2, 6, 50);
+    back.load(&path).unwrap();
+    let a = buf.sample(16, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+    let b = back.sample(16, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+    assert_eq!(
+        (a.obs, a.next_obs, a.actions, a.rewards, a.terminated),
+        (b.obs, b.next_obs, b.actions, b.rewards, b.terminated)
+    );
+    let mut wrong = ReplayBuffer::new(2, 6, 40);
+    let err = wrong.load(&path).unwrap_err().to_string();
+    assert!(err.contains("capacity is 50, expected 40"), "{err}");
+}
+
+#[test]
+fn bad_frames_are_rejected_with_sizes_named() {
+    let mut buf = ReplayBuffer::new(4, 84 * 84, 10);
+    let err = buf.push_reset(&[0u8; 10]).unwrap_err().to_string();
+    assert!(err.contains("10 bytes, expected 7056"), "{err}");
+    assert!(
+        buf.push_step(0, 0.0, &[0u8; 7056], false, false).is_err(),
+        "step before reset"
+    );
+    assert_eq!(buf.bytes_per_transition(), 7056 + 9);
+}
