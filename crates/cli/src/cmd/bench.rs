@@ -19,12 +19,15 @@ pub enum BenchCommand {
     /// Follow-task steps per second through the AirSim backend against
     /// `skyfollow serve` on loopback, and in process, on the same world.
     Airsim(super::bench_airsim::AirsimBench),
+    /// D3QN training: updates/s for one batch update and batch-1 action latency.
+    Train(super::bench_train::TrainArgs),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Sim(b) => bench_sim(b),
         BenchCommand::Airsim(b) => super::bench_airsim::run(b),
+        BenchCommand::Train(a) => super::bench_train::run(a),
     }
 }
 
