@@ -20,6 +20,12 @@ enum Command {
     /// One picture of a world: the drone's depth, scene and segmentation
     /// images above a top-down map.
     Preview(cmd::preview::PreviewArgs),
+    /// Train a D3QN follower (or continue one with --resume).
+    Train(cmd::train::TrainArgs),
+    /// Evaluate a policy (random, servo or a trained .safetensors) over N episodes.
+    Eval(cmd::eval::EvalArgs),
+    /// Show the configuration's documented defaults.
+    Config(cmd::config::ConfigArgs),
     /// Benchmarks, each printing one JSON object with `--json`.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -31,6 +37,9 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Preview(a) => cmd::preview::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Config(a) => cmd::config::run(a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::Serve(a) => cmd::serve::run(a),
     };

@@ -4,3 +4,7 @@ pub mod bench_airsim;
 pub mod bench_train;
 pub mod preview;
 pub mod serve;
+pub mod common;
+pub mod config;
+pub mod eval;
+pub mod train;

@@ -1,0 +1,59 @@
+//! Arguments every command that runs the follow task shares.
+
+use clap::Args;
+use skyfollow_train::setup::Backend;
+use skyfollow_train::RunConfig;
+use std::path::PathBuf;
+
+/// `--config`, `--world`, `--detector`, `--backend`: the same on `train`,
+/// `eval` and `record`, read into the same [`RunConfig`].
+#[derive(Args, Clone, Debug)]
+pub struct TaskArgs {
+    /// Run config (TOML); see `skyfollow config --print-defaults`.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// World name (simple, hallway, tiny) or world file; overrides the config.
+    #[arg(long, value_name = "NAME|PATH")]
+    pub world: Option<String>,
+    /// Person detector: ground-truth, ssdlite or airsim-detections; overrides the config.
+    #[arg(long)]
+    pub detector: Option<String>,
+    /// Simulator backend: embedded (in process) or airsim (an AirSim server).
+    #[arg(long, default_value = "embedded")]
+    pub backend: String,
+    /// The AirSim server for `--backend airsim` (default: `airsim.addr` of the config).
+    #[arg(long, value_name = "HOST:PORT")]
+    pub airsim_addr: Option<String>,
+}
+
+impl TaskArgs {
+    /// The config file (or the defaults) with the command-line overrides.
+    pub fn resolve(&self) -> anyhow::Result<RunConfig> {
+        let mut cfg = match &self.config {
+            Some(p) => RunConfig::load(p)?,
+            None => RunConfig::default(),
+        };
+        if let Some(w) = &self.world {
+            cfg.world = w.clone();
+        }
+        if let Some(d) = &self.detector {
+            cfg.detector.kind = d.clone();
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The backend these arguments name (`cfg` gives the default address).
+    pub fn backend(&self, cfg: &RunConfig) -> anyhow::Result<Backend> {
+        match self.backend.as_str() {
+            "embedded" => {
+                if self.airsim_addr.is_some() {
+                    anyhow::bail!("--airsim-addr needs --backend airsim");
+                }
+                Ok(Backend::Embedded)
+            }
+            "airsim" => Ok(Backend::AirSim { addr: self.airsim_addr.clone().unwrap_or_else(|| cfg.airsim.addr.clone()) }),
+            other => anyhow::bail!("--backend {other:?}: expected `embedded` or `airsim`"),
+        }
+    }
+}

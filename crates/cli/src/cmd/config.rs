@@ -1,0 +1,18 @@
+//! `skyfollow config`: the documented defaults.
+
+use clap::Args;
+
+#[derive(Args)]
+pub struct ConfigArgs {
+    /// Print every setting with its default and meaning (a valid config file).
+    #[arg(long)]
+    pub print_defaults: bool,
+}
+
+pub fn run(a: ConfigArgs) -> anyhow::Result<()> {
+    if !a.print_defaults {
+        anyhow::bail!("nothing to do: try `skyfollow config --print-defaults`");
+    }
+    print!("{}", skyfollow_train::config::DEFAULTS_TOML);
+    Ok(())
+}

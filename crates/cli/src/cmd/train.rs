@@ -1,0 +1,89 @@
+//! `skyfollow train`: a training run, or `--resume` of one.
+
+use super::common::TaskArgs;
+use super::eval::table;
+use clap::Args;
+use skyfollow_train::{resume, start, TrainOptions};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub task: TaskArgs,
+    /// Exploration strategy: epsilon, adaptive-epsilon or convergence; overrides the config.
+    #[arg(long)]
+    pub explore: Option<String>,
+    /// Total environment steps; overrides `train.total_steps`.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Run seed; overrides `seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Where the run is written (default: runs/<world>-<explore>-s<seed>).
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "world", "explore", "steps", "seed", "run_dir"])]
+    pub resume: Option<PathBuf>,
+    /// Stop with a checkpoint at this step (resume later with --resume).
+    #[arg(long, hide = true)]
+    pub stop_at: Option<u64>,
+}
+
+pub fn run(a: TrainArgs) -> anyhow::Result<()> {
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        // A second Ctrl-C kills the process as usual.
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::Relaxed) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let opts = |backend| TrainOptions { stop_at: a.stop_at, progress: true, interrupt: Some(&interrupt), backend };
+    let outcome = match &a.resume {
+        Some(dir) => {
+            let cfg = skyfollow_train::RunConfig::load(&dir.join("config.toml"))?;
+            resume(dir, opts(a.task.backend(&cfg)?))?
+        }
+        None => {
+            let mut cfg = a.task.resolve()?;
+            if let Some(e) = &a.explore {
+                cfg.agent.exploration.strategy = e.clone();
+            }
+            if let Some(s) = a.steps {
+                cfg.train.total_steps = s;
+            }
+            if let Some(s) = a.seed {
+                cfg.seed = s;
+            }
+            cfg.validate()?;
+            let dir = a.run_dir.clone().unwrap_or_else(|| {
+                let world = std::path::Path::new(&cfg.world).file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
+                PathBuf::from(format!("runs/{world}-{}-s{}", cfg.agent.exploration.strategy, cfg.seed))
+            });
+            eprintln!("training in {} ({} steps)", dir.display(), cfg.train.total_steps);
+            let backend = a.task.backend(&cfg)?;
+            start(&dir, cfg, opts(backend))?
+        }
+    };
+    if outcome.finished {
+        println!("run {} finished: {} steps, {} episodes", outcome.run_dir.display(), outcome.steps, outcome.episodes);
+        if let Some(s) = &outcome.final_eval {
+            println!("final greedy evaluation (policy {}):", outcome.run_dir.join("final.safetensors").display());
+            let world = skyfollow_train::RunConfig::load(&outcome.run_dir.join("config.toml"))?.world;
+            println!("{}", table(&world, s));
+        }
+    } else {
+        println!(
+            "run {} stopped at step {} with a checkpoint: continue with `skyfollow train --resume {}`",
+            outcome.run_dir.display(),
+            outcome.steps,
+            outcome.run_dir.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,208 @@
+//! The run configuration: one TOML file with a section per part of the loop.
+//!
+//! `configs/defaults.toml` is the one place every default is written down
+//! with its meaning (`skyfollow config --print-defaults` prints it); the
+//! structs below declare the same defaults, and a test keeps the two equal.
+//! Unknown keys are errors that name the key.
+
+use anyhow::{bail, Context};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub use skyfollow_agent::AgentConfig;
+pub use skyfollow_airsim::AirSimConfig;
+pub use skyfollow_sim::SimConfig;
+pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
+use skyfollow_task::policy::ServoConfig;
+
+/// The documented defaults, shipped in the binary.
+pub const DEFAULTS_TOML: &str = include_str!("../../../configs/defaults.toml");
+
+/// A whole run: world, seed, and every part's settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// World name (`simple`, `hallway`, `tiny`) or path to a world file.
+    pub world: String,
+    /// Seed of the run: network init, replay sampling, exploration, episodes.
+    pub seed: u64,
+    pub sim: SimConfig,
+    pub task: TaskConfig,
+    pub detector: DetectorConfig,
+    pub agent: AgentConfig,
+    pub train: TrainConfig,
+    pub servo: ServoConfig,
+    /// The AirSim backend's settings (`--backend airsim`).
+    pub airsim: AirSimConfig,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            world: "simple".into(),
+            seed: 0,
+            sim: SimConfig::default(),
+            task: TaskConfig::default(),
+            detector: DetectorConfig::default(),
+            agent: AgentConfig::default(),
+            train: TrainConfig::default(),
+            servo: ServoConfig::default(),
+            airsim: AirSimConfig::default(),
+        }
+    }
+}
+
+/// `[detector]`: which detector finds the person, and its settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorConfig {
+    /// `ground-truth` (segmentation image; the default for the embedded
+    /// worlds), `ssdlite` (CNN on the scene image; build with `--features
+    /// ssdlite`), or `airsim-detections` (AirSim's own, AirSim backend only).
+    pub kind: String,
+    pub ground_truth: GroundTruthConfig,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        Self { kind: "ground-truth".into(), ground_truth: GroundTruthConfig::default() }
+    }
+}
+
+/// `[train]`: the run's length, checkpoints and evaluations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Environment steps of the whole run (exploration schedules scale to it).
+    pub total_steps: u64,
+    /// Write a checkpoint every this many steps (and at the end or on Ctrl-C).
+    pub checkpoint_every: u64,
+    /// Checkpoints kept on disk (the newest ones).
+    pub keep_checkpoints: usize,
+    /// Greedy evaluation every this many steps (0: only at the end); the best
+    /// by mean return is saved as `best.safetensors`.
+    pub eval_every: u64,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Seed of the first evaluation episode (episode `i` uses `eval_seed + i`),
+    /// kept apart from the training episodes' seeds.
+    pub eval_seed: u64,
+    /// Write loss/Q scalars to TensorBoard every this many updates.
+    pub log_every_updates: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            total_steps: 200_000,
+            checkpoint_every: 10_000,
+            keep_checkpoints: 2,
+            eval_every: 20_000,
+            eval_episodes: 5,
+            eval_seed: 1_000_000,
+            log_every_updates: 100,
+        }
+    }
+}
+
+impl RunConfig {
+    /// Parses a TOML run config; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<Self> {
+        let cfg: RunConfig = toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        cfg.validate().with_context(|| origin.to_string())?;
+        Ok(cfg)
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a RunConfig always serialises")
+    }
+
+    /// Checks the values serde cannot.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.sim.validate().map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
+        self.task.validate()?;
+        self.agent.validate().map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        let t = &self.train;
+        if t.total_steps == 0 {
+            bail!("bad value for `train.total_steps`: 0: expected a positive number of steps");
+        }
+        if t.checkpoint_every == 0 {
+            bail!("bad value for `train.checkpoint_every`: 0: expected a positive number of steps");
+        }
+        if t.keep_checkpoints == 0 {
+            bail!("bad value for `train.keep_checkpoints`: 0: expected at least 1");
+        }
+        if t.log_every_updates == 0 {
+            bail!("bad value for `train.log_every_updates`: 0: expected at least 1");
+        }
+        self.airsim.validate().map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
+        let kinds = ["ground-truth", "ssdlite", "airsim-detections"];
+        if !kinds.contains(&self.detector.kind.as_str()) {
+            bail!("bad value for `detector.kind`: {:?}: expected one of {}", self.detector.kind, kinds.join(", "));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn documented_defaults_equal_the_code_defaults() {
+        let parsed = RunConfig::from_toml(DEFAULTS_TOML, "configs/defaults.toml").unwrap();
+        assert_eq!(parsed, RunConfig::default());
+    }
+
+    #[test]
+    fn every_shipped_config_parses() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                RunConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml").unwrap_err().to_string();
+        assert!(e.contains("max_stepz") && e.contains("x.toml"), "{e}");
+    }
+
+    #[test]
+    fn negative_step_limit_is_named() {
+        let e = format!("{:#}", RunConfig::from_toml("[task]\nmax_steps = -5\n", "x.toml").unwrap_err());
+        assert!(e.contains("max_steps"), "{e}");
+        let e = format!("{:#}", RunConfig::from_toml("[task]\nmax_steps = 0\n", "x.toml").unwrap_err());
+        assert!(e.contains("task.max_steps"), "{e}");
+    }
+
+    #[test]
+    fn unknown_action_field_and_backward_action_are_named() {
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n", "x.toml")
+                .unwrap_err()
+        );
+        assert!(e.contains("roll"), "{e}");
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[[task.actions]]\nforward = -1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\n", "x.toml")
+                .unwrap_err()
+        );
+        assert!(e.contains("task.actions[0].forward"), "{e}");
+    }
+
+    #[test]
+    fn unknown_detector_is_named() {
+        let e = format!("{:#}", RunConfig::from_toml("[detector]\nkind = \"yolo\"\n", "x.toml").unwrap_err());
+        assert!(e.contains("detector.kind") && e.contains("yolo"), "{e}");
+    }
+}

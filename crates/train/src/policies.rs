@@ -1,0 +1,48 @@
+//! Policies by name: `random`, `servo`, or a trained `*.safetensors` file.
+
+use crate::config::RunConfig;
+use crate::setup::Env;
+use anyhow::Context;
+use skyfollow_agent::ObsShape;
+use skyfollow_task::{Observation, Policy, RandomPolicy, ServoPolicy, StepInfo};
+use std::path::Path;
+
+/// A trained D3QN acting greedily.
+pub struct AgentPolicy {
+    name: String,
+    policy: skyfollow_agent::Policy,
+}
+
+impl AgentPolicy {
+    /// Loads a policy file, checking it fits the Env's observation and actions.
+    pub fn load(path: &Path, env: &Env) -> anyhow::Result<Self> {
+        let [frames, height, width] = env.observation_space().shape;
+        let shape = ObsShape { frames, height, width };
+        let policy = skyfollow_agent::Policy::load(path, shape, env.action_count())
+            .with_context(|| format!("cannot load policy {}", path.display()))?;
+        Ok(Self { name: path.display().to_string(), policy })
+    }
+}
+
+impl Policy for AgentPolicy {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+    fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
+        // The shape was checked when the file was loaded.
+        self.policy.act(&obs.data).expect("observation shape checked at load")
+    }
+}
+
+/// `random`, `servo`, or a path to a `.safetensors` policy.
+pub fn build_policy(spec: &str, cfg: &RunConfig, env: &Env) -> anyhow::Result<Box<dyn Policy>> {
+    match spec {
+        "random" => Ok(Box::new(RandomPolicy::new(env.action_count()))),
+        "servo" => {
+            let commands = (0..env.action_count()).filter_map(|a| env.command(a)).collect();
+            Ok(Box::new(ServoPolicy::new(cfg.servo.clone(), commands, cfg.task.observation.d_max)))
+        }
+        path if path.ends_with(".safetensors") => Ok(Box::new(AgentPolicy::load(Path::new(path), env)?)),
+        other => anyhow::bail!("unknown policy {other:?}: expected `random`, `servo` or a path to a .safetensors file"),
+    }
+}

@@ -1,0 +1,401 @@
+//! The training loop, and the run directory it keeps.
+//!
+//! ```text
+//! run_dir/
+//!   config.toml                 the resolved config (what `--resume` reads)
+//!   metrics.csv                 one row per episode
+//!   evals.csv                   one row per greedy evaluation
+//!   events.out.tfevents.*       TensorBoard scalars
+//!   checkpoints/step-N/         agent (nets, optimizer, replay) + trainer.json
+//!   checkpoints/latest          name of the newest complete checkpoint
+//!   best.safetensors            best policy by evaluation return
+//!   final.safetensors           the policy at the end of the run
+//!   summary.json                the final evaluation
+//! ```
+//!
+//! Resume is exact: a checkpoint records the step counters, how far each log
+//! had been written, and the actions of the episode in flight; resuming
+//! cuts the logs back, reloads the agent (RNGs and, with `save_replay`, the
+//! replay buffer) and replays the episode's actions in the deterministic
+//! simulator to stand where the run stopped.
+
+use crate::config::RunConfig;
+use crate::metrics::{CsvLog, EpisodeRow, METRICS_HEADER};
+use crate::setup::{build_env, Backend, Env};
+use crate::tensorboard::EventWriter;
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use skyfollow_agent::{Agent, ObsShape};
+use skyfollow_task::eval::run_episode;
+use skyfollow_task::{EpisodeStats, EvalSummary, Observation, Policy, StepInfo};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// How a call to [`start`] or [`resume`] runs.
+#[derive(Default)]
+pub struct TrainOptions<'a> {
+    /// Stop (with a checkpoint) once this global step is reached, before the
+    /// run's `total_steps` (tests; staged runs).
+    pub stop_at: Option<u64>,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+    /// Set by a Ctrl-C handler: stop at the next step with a checkpoint.
+    pub interrupt: Option<&'a AtomicBool>,
+    /// The backend to train against.
+    pub backend: Backend,
+}
+
+/// What a call to [`start`] or [`resume`] did.
+#[derive(Debug)]
+pub struct TrainOutcome {
+    pub run_dir: PathBuf,
+    pub steps: u64,
+    pub episodes: u64,
+    /// Whether the run reached `total_steps` (else it stopped early and can resume).
+    pub finished: bool,
+    /// The final greedy evaluation, when finished.
+    pub final_eval: Option<EvalSummary>,
+}
+
+/// The trainer's own counters, saved with each checkpoint.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct TrainerState {
+    step: u64,
+    episode: u64,
+    /// Actions of the episode in flight (replayed on resume).
+    episode_actions: Vec<u32>,
+    loss_sum: f64,
+    loss_count: u64,
+    updates: u64,
+    best_eval_return: Option<f64>,
+    metrics_len: u64,
+    evals_len: u64,
+    events_file: String,
+    events_len: u64,
+}
+
+/// The seed of training episode `episode` of a run seeded `seed` (a
+/// SplitMix64 mix, so runs with nearby seeds do not share episodes).
+pub fn episode_seed(seed: u64, episode: u64) -> u64 {
+    let mut z = seed.wrapping_add(episode.wrapping_mul(0x9e37_79b9_7f4a_7c15)).wrapping_add(0x632b_e59b_d9b4_e019);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+const EVALS_HEADER: [&str; 10] = [
+    "policy",
+    "episodes",
+    "seed",
+    "mean_return",
+    "std_return",
+    "mean_length",
+    "collision_rate",
+    "tracking_rate",
+    "mean_centring_error",
+    "mean_follow_distance",
+];
+
+/// Starts a new run in `run_dir` (which must not hold one already).
+pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Result<TrainOutcome> {
+    cfg.validate()?;
+    if run_dir.join("config.toml").exists() {
+        bail!("{} already holds a run: resume it with `skyfollow train --resume {}` or pick another --run-dir", run_dir.display(), run_dir.display());
+    }
+    std::fs::create_dir_all(run_dir.join("checkpoints")).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    atomic_write(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let env = build_env(&cfg, &opts.backend)?;
+    let agent = new_agent(&cfg, &env)?;
+    let events = EventWriter::create(run_dir, now_secs() as u64)?;
+    let state = TrainerState {
+        events_file: events.path().file_name().unwrap().to_string_lossy().into_owned(),
+        ..Default::default()
+    };
+    let logs = Logs {
+        metrics: CsvLog::create(&run_dir.join("metrics.csv"), &METRICS_HEADER)?,
+        evals: CsvLog::create(&run_dir.join("evals.csv"), &EVALS_HEADER)?,
+        events,
+    };
+    Trainer { run_dir: run_dir.to_path_buf(), cfg, env, agent, state, logs }.run(opts, false)
+}
+
+/// Continues the run in `run_dir` from its newest checkpoint.
+pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome> {
+    let cfg = RunConfig::load(&run_dir.join("config.toml"))
+        .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
+    let ckpts = run_dir.join("checkpoints");
+    let latest = std::fs::read_to_string(ckpts.join("latest"))
+        .with_context(|| format!("{} has no checkpoint yet: start it again", run_dir.display()))?;
+    let ckpt = ckpts.join(latest.trim());
+    let state: TrainerState = serde_json::from_slice(&std::fs::read(ckpt.join("trainer.json"))?)
+        .with_context(|| format!("bad trainer state in {}", ckpt.display()))?;
+    let env = build_env(&cfg, &opts.backend)?;
+    let mut agent = new_agent(&cfg, &env)?;
+    agent.load_checkpoint(&ckpt).with_context(|| format!("cannot load checkpoint {}", ckpt.display()))?;
+    if !cfg.agent.save_replay {
+        eprintln!("note: save_replay = false: the replay buffer was not saved, so this resume is not exact");
+    }
+    let logs = Logs {
+        metrics: CsvLog::reopen(&run_dir.join("metrics.csv"), state.metrics_len)?,
+        evals: CsvLog::reopen(&run_dir.join("evals.csv"), state.evals_len)?,
+        events: EventWriter::reopen(&run_dir.join(&state.events_file), state.events_len)?,
+    };
+    Trainer { run_dir: run_dir.to_path_buf(), cfg, env, agent, state, logs }.run(opts, true)
+}
+
+fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
+    let [frames, height, width] = env.observation_space().shape;
+    Ok(Agent::new(cfg.agent.clone(), ObsShape { frames, height, width }, env.action_count(), cfg.train.total_steps, cfg.seed)?)
+}
+
+struct Logs {
+    metrics: CsvLog,
+    evals: CsvLog,
+    events: EventWriter,
+}
+
+struct Trainer {
+    run_dir: PathBuf,
+    cfg: RunConfig,
+    env: Env,
+    agent: Agent,
+    state: TrainerState,
+    logs: Logs,
+}
+
+impl Trainer {
+    fn run(mut self, opts: TrainOptions, resumed: bool) -> anyhow::Result<TrainOutcome> {
+        let total = self.cfg.train.total_steps;
+        let stop_at = opts.stop_at.unwrap_or(total).min(total);
+        let mut eval_env = build_env(&self.cfg, &opts.backend)?;
+        let bar = progress_bar(opts.progress, total, self.state.step);
+        let mut recent: VecDeque<f64> = crate::metrics::read_metrics(&self.run_dir.join("metrics.csv"))
+            .map(|rows| rows.iter().rev().take(20).map(|r| r.episode_return).collect())
+            .unwrap_or_default();
+
+        // Stand at the start of the episode in flight (replaying its actions on resume).
+        let seed = episode_seed(self.cfg.seed, self.state.episode);
+        let (mut obs, _) = self.env.reset(seed)?;
+        let mut stats = EpisodeStats::new(seed);
+        if resumed {
+            for &a in &self.state.episode_actions {
+                let s = self.env.step(a as usize)?;
+                stats.record(s.reward, &s.info);
+                obs = s.obs;
+            }
+        } else {
+            self.agent.observe_reset(obs.latest())?;
+            self.agent.reset_diagnostics();
+        }
+
+        let started = Instant::now();
+        let first_step = self.state.step;
+        while self.state.step < stop_at {
+            if opts.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                bar.println("interrupted: writing a checkpoint");
+                break;
+            }
+            // 1. act (the exploration strategy decides), 2. step the Env.
+            let (action, _explored) = self.agent.act(&obs.data, self.state.step)?;
+            let s = self.env.step(action)?;
+            self.state.step += 1;
+            let step = self.state.step;
+            // 3. remember the transition, 4. learn from replay.
+            self.agent.observe_step(action, s.reward, s.obs.latest(), s.terminated, s.truncated)?;
+            if let Some(u) = self.agent.train_step(step)? {
+                self.state.loss_sum += u.loss as f64;
+                self.state.loss_count += 1;
+                self.state.updates += 1;
+                if self.state.updates % self.cfg.train.log_every_updates == 0 {
+                    let t = now_secs();
+                    self.logs.events.scalar("train/loss", u.loss, step, t)?;
+                    self.logs.events.scalar("train/mean_q", u.mean_q, step, t)?;
+                    self.logs.events.scalar("train/grad_norm", u.grad_norm, step, t)?;
+                }
+            }
+            stats.record(s.reward, &s.info);
+            self.state.episode_actions.push(action as u32);
+            // 5. at the episode's end: log it and start the next one.
+            if s.terminated || s.truncated {
+                let row = self.episode_row(&stats);
+                self.log_episode(&row)?;
+                recent.push_front(row.episode_return);
+                recent.truncate(20);
+                self.state.episode += 1;
+                self.state.episode_actions.clear();
+                self.state.loss_sum = 0.0;
+                self.state.loss_count = 0;
+                let seed = episode_seed(self.cfg.seed, self.state.episode);
+                obs = self.env.reset(seed)?.0;
+                stats = EpisodeStats::new(seed);
+                self.agent.observe_reset(obs.latest())?;
+                self.agent.reset_diagnostics();
+            } else {
+                obs = s.obs;
+            }
+            if self.cfg.train.eval_every > 0 && step % self.cfg.train.eval_every == 0 {
+                let summary = self.evaluate(&mut eval_env)?;
+                bar.println(format!(
+                    "step {step}: eval return {:.2} ± {:.2}, tracking {:.2}, collisions {:.2}",
+                    summary.mean_return, summary.std_return, summary.tracking_rate, summary.collision_rate
+                ));
+            }
+            if step % self.cfg.train.checkpoint_every == 0 {
+                self.checkpoint()?;
+            }
+            if step % 25 == 0 || step == stop_at {
+                bar.set_position(step);
+                if !recent.is_empty() {
+                    let m = recent.iter().take(10).sum::<f64>() / recent.len().min(10) as f64;
+                    bar.set_message(format!("ep {} | return(10) {m:.2}", self.state.episode));
+                }
+            }
+        }
+        bar.finish_and_clear();
+        if self.state.step % self.cfg.train.checkpoint_every != 0 || self.state.step == first_step {
+            self.checkpoint()?;
+        }
+        let finished = self.state.step >= total;
+        let mut final_eval = None;
+        if finished {
+            self.agent.save_weights(&self.run_dir.join("final.safetensors"))?;
+            let summary = self.evaluate(&mut eval_env)?;
+            let elapsed = started.elapsed().as_secs_f64();
+            let doc = serde_json::json!({
+                "steps": self.state.step,
+                "episodes": self.state.episode,
+                "steps_per_sec_this_session": (self.state.step - first_step) as f64 / elapsed.max(1e-9),
+                "final_eval": summary,
+                "best_eval_return": self.state.best_eval_return,
+            });
+            atomic_write(&self.run_dir.join("summary.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+            final_eval = Some(summary);
+        }
+        Ok(TrainOutcome { run_dir: self.run_dir, steps: self.state.step, episodes: self.state.episode, finished, final_eval })
+    }
+
+    fn episode_row(&self, stats: &EpisodeStats) -> EpisodeRow {
+        let diag = self.agent.diagnostics();
+        let get = |k: &str| diag.iter().find(|(n, _)| *n == k).map_or(f64::NAN, |&(_, v)| v);
+        EpisodeRow {
+            step: self.state.step,
+            episode: self.state.episode,
+            seed: stats.seed,
+            episode_return: stats.episode_return,
+            length: stats.length,
+            collided: stats.collided as u8,
+            tracking_rate: stats.tracking_rate(),
+            mean_centring_error: stats.mean_centring_error(),
+            mean_follow_distance: stats.mean_follow_distance(),
+            epsilon: get("epsilon"),
+            explore_fraction: get("explore_fraction"),
+            convergence_error: get("convergence_error"),
+            loss: if self.state.loss_count == 0 { f64::NAN } else { self.state.loss_sum / self.state.loss_count as f64 },
+        }
+    }
+
+    fn log_episode(&mut self, row: &EpisodeRow) -> anyhow::Result<()> {
+        self.logs.metrics.write(row)?;
+        let t = now_secs();
+        let ev = &mut self.logs.events;
+        ev.scalar("episode/return", row.episode_return as f32, row.step, t)?;
+        ev.scalar("episode/length", row.length as f32, row.step, t)?;
+        ev.scalar("episode/collided", row.collided as f32, row.step, t)?;
+        ev.scalar("episode/tracking_rate", row.tracking_rate as f32, row.step, t)?;
+        for (name, v) in self.agent.diagnostics() {
+            ev.scalar(&format!("explore/{name}"), v as f32, row.step, t)?;
+        }
+        Ok(())
+    }
+
+    /// Greedy evaluation on the evaluation seeds; keeps the best policy.
+    fn evaluate(&mut self, eval_env: &mut Env) -> anyhow::Result<EvalSummary> {
+        let t = &self.cfg.train;
+        let mut greedy = Greedy(&self.agent);
+        let mut eps = Vec::new();
+        for i in 0..t.eval_episodes {
+            eps.push(run_episode(eval_env, &mut greedy, t.eval_seed + i as u64, |_, _, _| {})?);
+        }
+        let summary = EvalSummary::from_episodes("d3qn".into(), t.eval_seed, &eps);
+        self.logs.evals.write(&summary)?;
+        let (step, now) = (self.state.step, now_secs());
+        self.logs.events.scalar("eval/mean_return", summary.mean_return as f32, step, now)?;
+        self.logs.events.scalar("eval/tracking_rate", summary.tracking_rate as f32, step, now)?;
+        self.logs.events.scalar("eval/collision_rate", summary.collision_rate as f32, step, now)?;
+        if self.state.best_eval_return.is_none_or(|b| summary.mean_return > b) {
+            self.state.best_eval_return = Some(summary.mean_return);
+            self.agent.save_weights(&self.run_dir.join("best.safetensors"))?;
+        }
+        Ok(summary)
+    }
+
+    /// Writes `checkpoints/step-N/` completely, then points `latest` at it.
+    fn checkpoint(&mut self) -> anyhow::Result<()> {
+        self.state.metrics_len = self.logs.metrics.flush()?;
+        self.state.evals_len = self.logs.evals.flush()?;
+        self.state.events_len = self.logs.events.flush()?;
+        let ckpts = self.run_dir.join("checkpoints");
+        let name = format!("step-{:010}", self.state.step);
+        let tmp = ckpts.join(format!("{name}.tmp"));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp)?;
+        self.agent.save_checkpoint(&tmp)?;
+        atomic_write(&tmp.join("trainer.json"), &serde_json::to_vec_pretty(&self.state)?)?;
+        let dst = ckpts.join(&name);
+        let _ = std::fs::remove_dir_all(&dst);
+        std::fs::rename(&tmp, &dst)?;
+        atomic_write(&ckpts.join("latest"), name.as_bytes())?;
+        // Keep the newest `keep_checkpoints` complete checkpoints.
+        let mut all: Vec<String> = std::fs::read_dir(&ckpts)?
+            .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+            .filter(|n| n.starts_with("step-") && !n.ends_with(".tmp"))
+            .collect();
+        all.sort();
+        let excess = all.len().saturating_sub(self.cfg.train.keep_checkpoints);
+        for old in &all[..excess] {
+            let _ = std::fs::remove_dir_all(ckpts.join(old));
+        }
+        Ok(())
+    }
+}
+
+/// The agent acting greedily, as a task [`Policy`] (evaluation).
+struct Greedy<'a>(&'a Agent);
+
+impl Policy for Greedy<'_> {
+    fn name(&self) -> String {
+        "d3qn".into()
+    }
+    fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
+        self.0.act_greedy(&obs.data).expect("the Env's observations fit the agent it was built for")
+    }
+}
+
+fn progress_bar(show: bool, total: u64, pos: u64) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps | {per_sec} | ETA {eta} | {msg}")
+            .expect("valid template"),
+    );
+    bar.set_position(pos);
+    bar
+}
+
+fn now_secs() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over
+/// `path`: readers see the old file or the new one, never half of one.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp-write");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! Builds the loop's parts from a [`RunConfig`]: backend, detector, Env.
+//!
+//! The one place that knows every backend and detector, so the trainer,
+//! `eval` and `record` build them the same way.
+
+use crate::config::RunConfig;
+use anyhow::{bail, Context};
+use skyfollow_airsim::{AirSimConfig, AirSimDetector, AirSimSim};
+use skyfollow_sim::{EmbeddedSim, Simulator};
+use skyfollow_task::{Detector, FollowEnv, GroundTruthDetector};
+
+/// A backend chosen at run time.
+pub type DynSim = Box<dyn Simulator + Send>;
+/// A detector chosen at run time.
+pub type DynDetector = Box<dyn Detector + Send>;
+/// The follow task over run-time choices: what every command drives.
+pub type Env = FollowEnv<DynSim, DynDetector>;
+
+/// Which simulator backend to drive.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Backend {
+    /// The embedded simulator, in process (the default).
+    #[default]
+    Embedded,
+    /// An AirSim server (a real one, or `skyfollow serve`) at `HOST:PORT`;
+    /// the world and camera are the server's.
+    AirSim { addr: String },
+}
+
+/// The backend of `cfg`.
+pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
+    match backend {
+        Backend::Embedded => {
+            let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone()).with_context(|| format!("world {:?}", cfg.world))?;
+            Ok(Box::new(sim))
+        }
+        Backend::AirSim { addr } => {
+            let cfg = AirSimConfig { addr: addr.clone(), ..cfg.airsim.clone() };
+            Ok(Box::new(AirSimSim::connect(&cfg)?))
+        }
+    }
+}
+
+/// The detector of `cfg`.
+pub fn build_detector(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynDetector> {
+    match cfg.detector.kind.as_str() {
+        "ground-truth" => Ok(Box::new(GroundTruthDetector::new(cfg.detector.ground_truth.clone())?)),
+        "airsim-detections" => {
+            let addr = match backend {
+                Backend::AirSim { addr } => addr.clone(),
+                Backend::Embedded => bail!("detector airsim-detections needs the AirSim backend (--backend airsim)"),
+            };
+            Ok(Box::new(AirSimDetector::connect(&AirSimConfig { addr, ..cfg.airsim.clone() })?))
+        }
+        other => bail!("detector {other:?} is not available in this build (available: ground-truth, airsim-detections)"),
+    }
+}
+
+/// The follow-task Env of `cfg`.
+pub fn build_env(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<Env> {
+    let sim = build_sim(cfg, backend)?;
+    let detector = build_detector(cfg, backend)?;
+    Ok(FollowEnv::new(sim, detector, cfg.task.clone())?)
+}

@@ -1,0 +1,75 @@
+//! Resume is exact: N steps in one go == N/2, stop, resume for the rest.
+
+use skyfollow_train::{resume, start, RunConfig, TrainOptions};
+
+fn small_config() -> RunConfig {
+    let mut cfg = RunConfig::default();
+    cfg.world = "tiny".into();
+    cfg.seed = 7;
+    cfg.sim.width = 36;
+    cfg.sim.height = 36;
+    cfg.task.observation.width = 36;
+    cfg.task.observation.height = 36;
+    cfg.task.max_steps = 40;
+    cfg.agent.batch_size = 8;
+    cfg.agent.buffer_size = 1_000;
+    cfg.agent.learning_starts = 40;
+    cfg.agent.train_frequency = 2;
+    cfg.agent.save_replay = true;
+    cfg.agent.target_update = skyfollow_agent::TargetUpdate::Hard { every: 50 };
+    cfg.train.total_steps = 240;
+    cfg.train.checkpoint_every = 60;
+    cfg.train.eval_every = 120;
+    cfg.train.eval_episodes = 1;
+    cfg
+}
+
+fn run_pair(strategy: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = small_config();
+    cfg.agent.exploration.strategy = strategy.into();
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+
+    let a = start(&one, cfg.clone(), TrainOptions::default()).unwrap();
+    assert!(a.finished);
+
+    // Stop mid-episode (130 is not a multiple of max_steps), then resume.
+    let b = start(&two, cfg.clone(), TrainOptions { stop_at: Some(130), ..Default::default() }).unwrap();
+    assert!(!b.finished);
+    assert_eq!(b.steps, 130);
+    let b = resume(&two, TrainOptions::default()).unwrap();
+    assert!(b.finished);
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.episodes, b.episodes);
+
+    for f in ["final.safetensors", "metrics.csv", "evals.csv", "best.safetensors"] {
+        let x = std::fs::read(one.join(f)).unwrap();
+        let y = std::fs::read(two.join(f)).unwrap();
+        assert!(x == y, "{f} differs after resume ({strategy})");
+    }
+    let rows = skyfollow_train::metrics::read_metrics(&one.join("metrics.csv")).unwrap();
+    assert!(rows.len() >= 5, "expected several episodes, got {}", rows.len());
+    assert!(rows.iter().any(|r| r.loss.is_finite()), "no updates happened");
+}
+
+#[test]
+fn resume_is_exact_with_epsilon() {
+    run_pair("epsilon");
+}
+
+#[test]
+fn resume_is_exact_with_convergence() {
+    run_pair("convergence");
+}
+
+#[test]
+fn refuses_to_overwrite_a_run_and_names_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = small_config();
+    cfg.train.total_steps = 20;
+    cfg.train.eval_every = 0;
+    start(dir.path(), cfg.clone(), TrainOptions::default()).unwrap();
+    let e = start(dir.path(), cfg, TrainOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("--resume"), "{e}");
+}
