@@ -1,1 +1,114 @@
-//! CNN person detectors.
+//! CNN person detectors behind the [`Detector`] trait.
+//!
+//! - [`anchors`], [`preprocess`], [`postprocess`]: the Object Detection
+//!   API's SSD pipeline around the network (anchor generator, TF1 bilinear
+//!   resize, box decoding, score conversion, per-class NMS), pure Rust and
+//!   always built.
+//! - [`config`]: `[detector.ssdlite]`, every constant of that pipeline.
+//! - [`models`]: where model files live and `skyfollow models fetch`.
+//! - `ssdlite` (feature `ssdlite`): the network itself, run with tract.
+//! - [`bench`]: per-frame latency of detectors (`skyfollow bench detect`).
+//! - [`testing`]: where model-backed tests find the model and photographs.
+//!
+//! Callers need no `cfg`: [`load_ssdlite`] exists in every build and says
+//! how to rebuild when the feature is off.
+
+pub mod anchors;
+pub mod bench;
+pub mod config;
+pub mod models;
+pub mod postprocess;
+pub mod preprocess;
+#[cfg(feature = "ssdlite")]
+pub mod ssdlite;
+pub mod testing;
+
+use std::path::{Path, PathBuf};
+
+pub use config::SsdliteConfig;
+use skyfollow_task::detector::Detector;
+#[cfg(feature = "ssdlite")]
+pub use ssdlite::SsdliteDetector;
+
+/// Whether this build has the `ssdlite` detector (the cargo feature).
+pub const SSDLITE_AVAILABLE: bool = cfg!(feature = "ssdlite");
+
+/// Why a detector could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error(
+        "the ssdlite detector is not in this build of skyfollow; rebuild with `--features ssdlite` \
+         (for example `cargo build --release -p skyfollow --features ssdlite`)"
+    )]
+    FeatureDisabled,
+    #[error(transparent)]
+    Model(#[from] models::ModelError),
+    #[error("invalid [detector.ssdlite] configuration: {0}")]
+    Config(String),
+    #[error("could not load the model {}: {message}", .path.display())]
+    Graph { path: PathBuf, message: String },
+}
+
+/// The `ssdlite` detector for `config`: the model file is `config.model`, or
+/// `ssdlite/frozen_inference_graph.pb` in the models directory
+/// (`models_dir`, else `$SKYFOLLOW_MODELS`, else `models/cache`). Errors
+/// name the fix: the fetch command for a missing model, the cargo feature
+/// for a build without it.
+pub fn load_ssdlite(
+    config: &SsdliteConfig,
+    models_dir: Option<&Path>,
+) -> Result<Box<dyn Detector + Send>, LoadError> {
+    config.validate().map_err(LoadError::Config)?;
+    if !SSDLITE_AVAILABLE {
+        return Err(LoadError::FeatureDisabled);
+    }
+    let path = models::require(&models::SSDLITE, config.model.as_deref(), models_dir)?;
+    load_from(&path, config)
+}
+
+#[cfg(feature = "ssdlite")]
+fn load_from(path: &Path, config: &SsdliteConfig) -> Result<Box<dyn Detector + Send>, LoadError> {
+    Ok(Box::new(SsdliteDetector::load(path, config)?))
+}
+
+#[cfg(not(feature = "ssdlite"))]
+fn load_from(_path: &Path, _config: &SsdliteConfig) -> Result<Box<dyn Detector + Send>, LoadError> {
+    Err(LoadError::FeatureDisabled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message(config: &SsdliteConfig, dir: Option<&Path>) -> String {
+        match load_ssdlite(config, dir) {
+            Ok(_) => panic!("loading must fail here"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[cfg(not(feature = "ssdlite"))]
+    #[test]
+    fn without_the_feature_the_error_says_how_to_rebuild() {
+        let err = message(&SsdliteConfig::default(), None);
+        assert!(err.contains("--features ssdlite"), "{err}");
+    }
+
+    #[cfg(feature = "ssdlite")]
+    #[test]
+    fn a_missing_model_names_the_fetch_command() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = message(&SsdliteConfig::default(), Some(dir.path()));
+        assert!(err.contains("skyfollow models fetch ssdlite"), "{err}");
+    }
+
+    #[test]
+    fn a_bad_configuration_is_reported_before_anything_loads() {
+        let config = SsdliteConfig {
+            iou_threshold: -1.0,
+            ..Default::default()
+        };
+        let err = message(&config, None);
+        assert!(err.contains("iou_threshold = -1"), "{err}");
+    }
+}

@@ -1,0 +1,180 @@
+//! `skyfollow detect`, `skyfollow models` and `skyfollow bench detect` as a
+//! user runs them.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn skyfollow(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skyfollow"))
+        .args(args)
+        .current_dir(cwd)
+        // The tests choose their models directory themselves.
+        .env_remove("SKYFOLLOW_MODELS")
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn detectors_that_need_the_simulator_or_do_not_exist_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = skyfollow(
+        &["detect", "--detector", "ground-truth", "a.png"],
+        dir.path(),
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("segmentation") && stderr(&o).contains("--detector ssdlite"),
+        "{}",
+        stderr(&o)
+    );
+    let o = skyfollow(&["detect", "--detector", "yolo", "a.png"], dir.path());
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown detector \"yolo\""),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn ssdlite_without_its_model_or_feature_says_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = skyfollow(&["detect", "a.png"], dir.path());
+    assert!(!o.status.success());
+    let want = if cfg!(feature = "ssdlite") {
+        "skyfollow models fetch ssdlite"
+    } else {
+        "--features ssdlite"
+    };
+    assert!(stderr(&o).contains(want), "{}", stderr(&o));
+}
+
+#[test]
+fn unknown_models_are_listed_and_list_shows_where_models_go() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = skyfollow(&["models", "fetch", "yolo"], dir.path());
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown model \"yolo\": expected one of ssdlite"),
+        "{}",
+        stderr(&o)
+    );
+    let o = skyfollow(&["models", "list"], dir.path());
+    assert!(o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("ssdlite") && out.contains("missing") && out.contains("models/cache/ssdlite"),
+        "{out}"
+    );
+}
+
+#[test]
+fn bench_detect_prints_one_json_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = skyfollow_detect::testing::workspace_root().join("models/cache");
+    let models = models.to_str().unwrap();
+    let o = skyfollow(
+        &[
+            "bench",
+            "detect",
+            "--json",
+            "--frames",
+            "2",
+            "--warmup",
+            "0",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--models-dir",
+            models,
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["bench"], "detect");
+    assert_eq!(v["input"]["width"], 64);
+    let ran = v["results"].as_array().unwrap();
+    let skipped = v["skipped"].as_array().unwrap();
+    assert_eq!(ran.len() + skipped.len(), 1, "{v}");
+    if cfg!(feature = "ssdlite") && skyfollow_detect::testing::ssdlite_model().is_some() {
+        assert_eq!(ran[0]["detector"], "ssdlite");
+        assert_eq!(ran[0]["frames"], 2);
+        assert!(ran[0]["mean_ms"].as_f64().unwrap() > 0.0);
+    } else {
+        assert_eq!(skipped[0]["detector"], "ssdlite");
+    }
+}
+
+#[cfg(feature = "ssdlite")]
+#[test]
+fn detect_writes_json_and_annotated_pictures() {
+    use skyfollow_detect::testing::{photo, ssdlite_model};
+    let (Some(model), Some(astronaut), Some(coffee)) =
+        (ssdlite_model(), photo("astronaut.png"), photo("coffee.png"))
+    else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("annotated");
+    let o = skyfollow(
+        &[
+            "detect",
+            "--detector",
+            "ssdlite",
+            "--model",
+            model.to_str().unwrap(),
+            "--json",
+            "--out-dir",
+            out.to_str().unwrap(),
+            astronaut.to_str().unwrap(),
+            coffee.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let images = v["images"].as_array().unwrap();
+    assert_eq!(images.len(), 2);
+    assert_eq!(
+        (images[0]["width"].as_u64(), images[0]["height"].as_u64()),
+        (Some(512), Some(512))
+    );
+    let people = images[0]["detections"].as_array().unwrap();
+    assert_eq!(people.len(), 1, "{v}");
+    assert_eq!(people[0]["class"], "person");
+    assert!(people[0]["score"].as_f64().unwrap() > 0.5);
+    let b: Vec<f64> = people[0]["box"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        b.len() == 4 && b.iter().all(|x| (0.0..=1.0).contains(x)) && b[0] < b[2] && b[1] < b[3],
+        "{b:?}"
+    );
+    assert!(
+        images[1]["detections"].as_array().unwrap().is_empty(),
+        "{v}"
+    );
+
+    // The annotated copy is the picture, with the box drawn in.
+    let original = skyfollow_viz::image_io::load_rgb(&astronaut).unwrap();
+    let annotated =
+        skyfollow_viz::image_io::load_rgb(&out.join("astronaut.detections.png")).unwrap();
+    assert_eq!((annotated.width, annotated.height), (512, 512));
+    let x = (b[0] * 512.0).round() as usize + 1;
+    let y = ((b[1] + b[3]) / 2.0 * 512.0) as usize;
+    let px = |img: &skyfollow_sim::Image<u8>| [img.at(x, y, 0), img.at(x, y, 1), img.at(x, y, 2)];
+    assert_eq!(px(&annotated), skyfollow_viz::annotate::BOX_COLOUR);
+    assert_ne!(px(&original), skyfollow_viz::annotate::BOX_COLOUR);
+    assert!(out.join("coffee.detections.png").is_file());
+}

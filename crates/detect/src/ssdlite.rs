@@ -1,0 +1,116 @@
+//! The `ssdlite` detector: SSDLite-MobileNetV2 run with tract.
+//!
+//! The frozen graph is cut to its tensor core ([`GraphConfig`]): tract is
+//! fed the preprocessed image at the graph's `Preprocessor/sub` node and
+//! returns the raw box encodings and class logits; resizing, anchors,
+//! decoding and NMS are this crate's Rust ([`crate::preprocess`],
+//! [`crate::postprocess`]), because the graph's own post-processor uses
+//! TensorArray/loop ops that tract does not load.
+//!
+//! [`GraphConfig`]: crate::config::GraphConfig
+
+use std::path::Path;
+use std::sync::Arc;
+
+use skyfollow_sim::{Frame, Image, ImageType};
+use skyfollow_task::detector::{DetectError, Detection, Detector};
+use tract_tensorflow::prelude::*;
+
+use crate::config::SsdliteConfig;
+use crate::postprocess::Postprocessor;
+use crate::preprocess::preprocess_into;
+use crate::LoadError;
+
+/// The SSDLite-MobileNetV2 person detector.
+pub struct SsdliteDetector {
+    plan: Arc<TypedRunnableModel>,
+    post: Postprocessor,
+    width: usize,
+    height: usize,
+    /// Reused input buffer, so a frame allocates only tract's tensors.
+    input: Vec<f32>,
+}
+
+impl SsdliteDetector {
+    /// Loads and optimises the graph at `path` with `config`'s cut and
+    /// post-processing. Fails when the graph's outputs do not have one row
+    /// per anchor of `config.anchors`.
+    pub fn load(path: &Path, config: &SsdliteConfig) -> Result<Self, LoadError> {
+        config.validate().map_err(LoadError::Config)?;
+        let post = Postprocessor::new(config).map_err(|e| LoadError::Config(e.to_string()))?;
+        let g = &config.graph;
+        let model_err = |e: TractError| LoadError::Graph {
+            path: path.to_path_buf(),
+            message: format!("{e:#}"),
+        };
+        let plan = tract_tensorflow::tensorflow()
+            .model_for_path(path)
+            .map_err(model_err)?
+            .with_input_names([g.input.as_str()])
+            .map_err(model_err)?
+            .with_input_fact(0, f32::fact(&[1, g.height, g.width, 3]).into())
+            .map_err(model_err)?
+            .with_outputs_by_name([g.box_encodings.as_str(), g.class_logits.as_str()])
+            .map_err(model_err)?
+            .into_optimized()
+            .map_err(model_err)?
+            .into_runnable()
+            .map_err(model_err)?;
+        let mut detector = Self {
+            plan,
+            post,
+            width: g.width,
+            height: g.height,
+            input: Vec::new(),
+        };
+        // One run on a grey frame checks the output shapes against the
+        // anchors now, rather than on the first real frame.
+        let grey = Image {
+            width: 1,
+            height: 1,
+            channels: 3,
+            data: vec![128; 3],
+        };
+        detector.detect_image(&grey).map_err(|e| LoadError::Graph {
+            path: path.to_path_buf(),
+            message: format!("does not fit the [detector.ssdlite] configuration: {e}"),
+        })?;
+        Ok(detector)
+    }
+
+    /// Detections in an RGB(A) image of any size, boxes normalised to it.
+    pub fn detect_image(&mut self, image: &Image<u8>) -> Result<Vec<Detection>, DetectError> {
+        preprocess_into(image, self.width, self.height, &mut self.input)
+            .map_err(DetectError::Other)?;
+        let input = Tensor::from_shape(&[1, self.height, self.width, 3], &self.input)
+            .map_err(|e| DetectError::Other(format!("ssdlite input: {e}")))?;
+        let outputs = self
+            .plan
+            .run(tvec!(input.into()))
+            .map_err(|e| DetectError::Other(format!("ssdlite: {e:#}")))?;
+        let view = |i: usize| -> Result<&[f32], DetectError> {
+            outputs[i]
+                .as_slice::<f32>()
+                .map_err(|e| DetectError::Other(format!("ssdlite output {i}: {e}")))
+        };
+        self.post
+            .run(view(0)?, view(1)?)
+            .map_err(|e| DetectError::Other(e.to_string()))
+    }
+}
+
+impl Detector for SsdliteDetector {
+    fn name(&self) -> &str {
+        "ssdlite"
+    }
+    fn required_images(&self) -> &[ImageType] {
+        &[ImageType::Scene]
+    }
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>, DetectError> {
+        let scene = frame
+            .scene
+            .as_ref()
+            .ok_or(DetectError::MissingImage(ImageType::Scene))?;
+        self.detect_image(scene)
+    }
+}
