@@ -88,13 +88,18 @@ impl SsdliteDetector {
             .plan
             .run(tvec!(input.into()))
             .map_err(|e| DetectError::Other(format!("ssdlite: {e:#}")))?;
-        let view = |i: usize| -> Result<&[f32], DetectError> {
-            outputs[i]
+        let view = |i: usize| -> Result<Vec<f32>, DetectError> {
+            let err = |e: TractError| DetectError::Other(format!("ssdlite output {i}: {e}"));
+            Ok(outputs[i]
+                .try_as_plain_ram()
+                .map_err(err)?
                 .as_slice::<f32>()
-                .map_err(|e| DetectError::Other(format!("ssdlite output {i}: {e}")))
+                .map_err(err)?
+                .to_vec())
         };
+        let (encodings, logits) = (view(0)?, view(1)?);
         self.post
-            .run(view(0)?, view(1)?)
+            .run(&encodings, &logits)
             .map_err(|e| DetectError::Other(e.to_string()))
     }
 }
