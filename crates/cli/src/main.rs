@@ -31,6 +31,11 @@ enum Command {
     Bench(cmd::bench::BenchCommand),
     /// Serve an embedded world over AirSim's RPC API (for AirSim clients).
     Serve(cmd::serve::ServeArgs),
+    /// Find people in PNG/JPEG pictures and draw the boxes.
+    Detect(cmd::detect::DetectArgs),
+    /// Fetch and list model files (the only command that downloads).
+    #[command(subcommand)]
+    Models(cmd::models::ModelsCommand),
 }
 
 fn main() {
@@ -42,6 +47,8 @@ fn main() {
         Command::Config(a) => cmd::config::run(a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::Serve(a) => cmd::serve::run(a),
+        Command::Detect(a) => cmd::detect::run(a),
+        Command::Models(c) => cmd::models::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

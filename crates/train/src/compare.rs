@@ -5,7 +5,9 @@
 //! resumed, so re-running the same command continues where it stopped.
 
 use crate::config::RunConfig;
-use crate::curves::{area_under_curve, final_return, group_curve, grid, mean_std, steps_to_threshold, Curve};
+use crate::curves::{
+    area_under_curve, final_return, grid, group_curve, mean_std, steps_to_threshold, Curve,
+};
 use crate::metrics::{read_metrics, EpisodeRow};
 use crate::run::{resume, start, TrainOptions};
 use anyhow::Context;
@@ -27,7 +29,11 @@ pub fn plan(out: &Path, strategies: &[String], seeds: &[u64]) -> Vec<RunSpec> {
     let mut v = Vec::new();
     for s in strategies {
         for &seed in seeds {
-            v.push(RunSpec { strategy: s.clone(), seed, dir: out.join("runs").join(format!("{s}-s{seed}")) });
+            v.push(RunSpec {
+                strategy: s.clone(),
+                seed,
+                dir: out.join("runs").join(format!("{s}-s{seed}")),
+            });
         }
     }
     v
@@ -56,7 +62,10 @@ pub fn train_all(
                 let result = train_one(base, r, interrupt);
                 match result {
                     Ok(()) => on_done(r, done.fetch_add(1, Ordering::SeqCst) + 1, runs.len()),
-                    Err(e) => errors.lock().unwrap().push(format!("{}: {e:#}", r.dir.display())),
+                    Err(e) => errors
+                        .lock()
+                        .unwrap()
+                        .push(format!("{}: {e:#}", r.dir.display())),
                 }
             });
         }
@@ -72,7 +81,10 @@ fn train_one(base: &RunConfig, r: &RunSpec, interrupt: Option<&AtomicBool>) -> a
     if r.dir.join("summary.json").exists() {
         return Ok(());
     }
-    let opts = TrainOptions { interrupt, ..Default::default() };
+    let opts = TrainOptions {
+        interrupt,
+        ..Default::default()
+    };
     if r.dir.join("checkpoints").join("latest").exists() {
         resume(&r.dir, opts)?;
     } else {
@@ -152,7 +164,11 @@ pub struct SummaryOptions {
 
 impl Default for SummaryOptions {
     fn default() -> Self {
-        Self { window: 20, points: 100, threshold: None }
+        Self {
+            window: 20,
+            points: 100,
+            threshold: None,
+        }
     }
 }
 
@@ -169,8 +185,15 @@ pub fn group(runs: Vec<RunData>) -> Vec<(String, Vec<RunData>)> {
 }
 
 /// Curves and table rows of grouped runs.
-pub fn summarize(groups: &[(String, Vec<RunData>)], o: &SummaryOptions) -> (Vec<Curve>, Vec<SummaryRow>, f64) {
-    let total = groups.iter().flat_map(|(_, g)| g.iter().map(|r| r.total_steps)).max().unwrap_or(1);
+pub fn summarize(
+    groups: &[(String, Vec<RunData>)],
+    o: &SummaryOptions,
+) -> (Vec<Curve>, Vec<SummaryRow>, f64) {
+    let total = groups
+        .iter()
+        .flat_map(|(_, g)| g.iter().map(|r| r.total_steps))
+        .max()
+        .unwrap_or(1);
     let g = grid(total, o.points);
     let curves: Vec<Curve> = groups
         .iter()
@@ -182,23 +205,41 @@ pub fn summarize(groups: &[(String, Vec<RunData>)], o: &SummaryOptions) -> (Vec<
         .collect();
     let finals: Vec<Vec<f64>> = groups
         .iter()
-        .map(|(_, runs)| runs.iter().map(|r| final_return(&r.rows, r.total_steps, 0.1)).collect())
+        .map(|(_, runs)| {
+            runs.iter()
+                .map(|r| final_return(&r.rows, r.total_steps, 0.1))
+                .collect()
+        })
         .collect();
-    let best = finals.iter().map(|f| mean_std(f).0).filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-    let threshold = o.threshold.unwrap_or(if best.is_finite() { 0.75 * best } else { 0.0 });
+    let best = finals
+        .iter()
+        .map(|f| mean_std(f).0)
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let threshold = o
+        .threshold
+        .unwrap_or(if best.is_finite() { 0.75 * best } else { 0.0 });
     let rows = groups
         .iter()
         .zip(&finals)
         .map(|((s, runs), fin)| {
             let (final_return_mean, final_return_std) = mean_std(fin);
-            let aucs: Vec<f64> = runs.iter().map(|r| area_under_curve(&r.rows, o.window, &g)).collect();
+            let aucs: Vec<f64> = runs
+                .iter()
+                .map(|r| area_under_curve(&r.rows, o.window, &g))
+                .collect();
             let (auc_mean, auc_std) = mean_std(&aucs);
-            let reached: Vec<f64> =
-                runs.iter().filter_map(|r| steps_to_threshold(&r.rows, o.window, threshold)).map(|s| s as f64).collect();
-            let col = |f: &dyn Fn(&RunData) -> f64| mean_std(&runs.iter().map(f).collect::<Vec<_>>());
+            let reached: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| steps_to_threshold(&r.rows, o.window, threshold))
+                .map(|s| s as f64)
+                .collect();
+            let col =
+                |f: &dyn Fn(&RunData) -> f64| mean_std(&runs.iter().map(f).collect::<Vec<_>>());
             let (eval_return_mean, eval_return_std) = col(&|r| r.eval_return);
             let (eval_tracking_rate_mean, eval_tracking_rate_std) = col(&|r| r.eval_tracking_rate);
-            let (eval_collision_rate_mean, eval_collision_rate_std) = col(&|r| r.eval_collision_rate);
+            let (eval_collision_rate_mean, eval_collision_rate_std) =
+                col(&|r| r.eval_collision_rate);
             SummaryRow {
                 strategy: s.clone(),
                 seeds: runs.len(),
@@ -229,7 +270,10 @@ pub fn markdown_table(rows: &[SummaryRow], threshold: f64) -> String {
         let reach = if r.reached == 0 {
             "never".to_string()
         } else {
-            format!("{:.0} ({}/{} seeds)", r.steps_to_threshold_mean, r.reached, r.seeds)
+            format!(
+                "{:.0} ({}/{} seeds)",
+                r.steps_to_threshold_mean, r.reached, r.seeds
+            )
         };
         s += &format!(
             "| {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.2} ± {:.2} |\n",
@@ -253,7 +297,8 @@ pub fn markdown_table(rows: &[SummaryRow], threshold: f64) -> String {
 
 /// Writes `summary.csv`.
 pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
     for r in rows {
         w.serialize(r)?;
     }
@@ -268,9 +313,15 @@ pub fn find_runs(paths: &[PathBuf]) -> anyhow::Result<Vec<RunSpec>> {
     for p in paths {
         if p.join("metrics.csv").exists() {
             let cfg = RunConfig::load(&p.join("config.toml"))?;
-            out.push(RunSpec { strategy: cfg.agent.exploration.strategy.clone(), seed: cfg.seed, dir: p.clone() });
+            out.push(RunSpec {
+                strategy: cfg.agent.exploration.strategy.clone(),
+                seed: cfg.seed,
+                dir: p.clone(),
+            });
         } else if p.is_dir() {
-            let mut children: Vec<PathBuf> = std::fs::read_dir(p)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            let mut children: Vec<PathBuf> = std::fs::read_dir(p)?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .collect();
             children.sort();
             let runs: Vec<PathBuf> = children.into_iter().filter(|c| c.is_dir()).collect();
             out.extend(find_runs(&runs)?);

@@ -12,8 +12,8 @@ use std::path::Path;
 pub use skyfollow_agent::AgentConfig;
 pub use skyfollow_airsim::AirSimConfig;
 pub use skyfollow_sim::SimConfig;
-pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
 use skyfollow_task::policy::ServoConfig;
+pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
 
 /// The documented defaults, shipped in the binary.
 pub const DEFAULTS_TOML: &str = include_str!("../../../configs/defaults.toml");
@@ -65,7 +65,10 @@ pub struct DetectorConfig {
 
 impl Default for DetectorConfig {
     fn default() -> Self {
-        Self { kind: "ground-truth".into(), ground_truth: GroundTruthConfig::default() }
+        Self {
+            kind: "ground-truth".into(),
+            ground_truth: GroundTruthConfig::default(),
+        }
     }
 }
 
@@ -114,7 +117,8 @@ impl RunConfig {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read config {}", path.display()))?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -124,9 +128,13 @@ impl RunConfig {
 
     /// Checks the values serde cannot.
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.sim.validate().map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
+        self.sim
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
         self.task.validate()?;
-        self.agent.validate().map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        self.agent
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
         let t = &self.train;
         if t.total_steps == 0 {
             bail!("bad value for `train.total_steps`: 0: expected a positive number of steps");
@@ -140,10 +148,16 @@ impl RunConfig {
         if t.log_every_updates == 0 {
             bail!("bad value for `train.log_every_updates`: 0: expected at least 1");
         }
-        self.airsim.validate().map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
+        self.airsim
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
         let kinds = ["ground-truth", "ssdlite", "airsim-detections"];
         if !kinds.contains(&self.detector.kind.as_str()) {
-            bail!("bad value for `detector.kind`: {:?}: expected one of {}", self.detector.kind, kinds.join(", "));
+            bail!(
+                "bad value for `detector.kind`: {:?}: expected one of {}",
+                self.detector.kind,
+                kinds.join(", ")
+            );
         }
         Ok(())
     }
@@ -172,15 +186,23 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named() {
-        let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml").unwrap_err().to_string();
+        let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("max_stepz") && e.contains("x.toml"), "{e}");
     }
 
     #[test]
     fn negative_step_limit_is_named() {
-        let e = format!("{:#}", RunConfig::from_toml("[task]\nmax_steps = -5\n", "x.toml").unwrap_err());
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[task]\nmax_steps = -5\n", "x.toml").unwrap_err()
+        );
         assert!(e.contains("max_steps"), "{e}");
-        let e = format!("{:#}", RunConfig::from_toml("[task]\nmax_steps = 0\n", "x.toml").unwrap_err());
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[task]\nmax_steps = 0\n", "x.toml").unwrap_err()
+        );
         assert!(e.contains("task.max_steps"), "{e}");
     }
 
@@ -188,21 +210,30 @@ mod tests {
     fn unknown_action_field_and_backward_action_are_named() {
         let e = format!(
             "{:#}",
-            RunConfig::from_toml("[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n", "x.toml")
-                .unwrap_err()
+            RunConfig::from_toml(
+                "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
+                "x.toml"
+            )
+            .unwrap_err()
         );
         assert!(e.contains("roll"), "{e}");
         let e = format!(
             "{:#}",
-            RunConfig::from_toml("[[task.actions]]\nforward = -1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\n", "x.toml")
-                .unwrap_err()
+            RunConfig::from_toml(
+                "[[task.actions]]\nforward = -1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\n",
+                "x.toml"
+            )
+            .unwrap_err()
         );
         assert!(e.contains("task.actions[0].forward"), "{e}");
     }
 
     #[test]
     fn unknown_detector_is_named() {
-        let e = format!("{:#}", RunConfig::from_toml("[detector]\nkind = \"yolo\"\n", "x.toml").unwrap_err());
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[detector]\nkind = \"yolo\"\n", "x.toml").unwrap_err()
+        );
         assert!(e.contains("detector.kind") && e.contains("yolo"), "{e}");
     }
 }

@@ -59,11 +59,20 @@ pub struct Band {
 }
 
 /// The mean of `samples` with a bootstrap `confidence` interval (e.g. 0.95).
-pub fn bootstrap_mean(samples: &[f64], resamples: usize, confidence: f64, rng: &mut ChaCha8Rng) -> Band {
+pub fn bootstrap_mean(
+    samples: &[f64],
+    resamples: usize,
+    confidence: f64,
+    rng: &mut ChaCha8Rng,
+) -> Band {
     let xs: Vec<f64> = samples.iter().copied().filter(|v| v.is_finite()).collect();
     let n = xs.len();
     if n == 0 {
-        return Band { mean: f64::NAN, lo: f64::NAN, hi: f64::NAN };
+        return Band {
+            mean: f64::NAN,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
     }
     let mean = xs.iter().sum::<f64>() / n as f64;
     let mut means: Vec<f64> = (0..resamples.max(1))
@@ -72,7 +81,11 @@ pub fn bootstrap_mean(samples: &[f64], resamples: usize, confidence: f64, rng: &
     means.sort_by(f64::total_cmp);
     let q = |p: f64| means[((p * (means.len() - 1) as f64).round() as usize).min(means.len() - 1)];
     let tail = (1.0 - confidence) / 2.0;
-    Band { mean, lo: q(tail), hi: q(1.0 - tail) }
+    Band {
+        mean,
+        lo: q(tail),
+        hi: q(1.0 - tail),
+    }
 }
 
 /// One strategy's curve: a band per grid step.
@@ -84,7 +97,13 @@ pub struct Curve {
 }
 
 /// The curve of a group of runs (one per seed) on a common grid.
-pub fn group_curve(label: &str, runs: &[Vec<EpisodeRow>], window: usize, grid: &[u64], seed: u64) -> Curve {
+pub fn group_curve(
+    label: &str,
+    runs: &[Vec<EpisodeRow>],
+    window: usize,
+    grid: &[u64],
+    seed: u64,
+) -> Curve {
     let per_run: Vec<Vec<f64>> = runs.iter().map(|r| on_grid(r, window, grid)).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let bands = (0..grid.len())
@@ -93,13 +112,21 @@ pub fn group_curve(label: &str, runs: &[Vec<EpisodeRow>], window: usize, grid: &
             bootstrap_mean(&xs, 1000, 0.95, &mut rng)
         })
         .collect();
-    Curve { label: label.to_string(), steps: grid.to_vec(), bands }
+    Curve {
+        label: label.to_string(),
+        steps: grid.to_vec(),
+        bands,
+    }
 }
 
 /// Mean return of the episodes that ended in the last `fraction` of `total` steps.
 pub fn final_return(rows: &[EpisodeRow], total: u64, fraction: f64) -> f64 {
     let from = (total as f64 * (1.0 - fraction)) as u64;
-    let tail: Vec<f64> = rows.iter().filter(|r| r.step > from).map(|r| r.episode_return).collect();
+    let tail: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.step > from)
+        .map(|r| r.episode_return)
+        .collect();
     if tail.is_empty() {
         rows.last().map_or(f64::NAN, |r| r.episode_return)
     } else {
@@ -110,14 +137,21 @@ pub fn final_return(rows: &[EpisodeRow], total: u64, fraction: f64) -> f64 {
 /// Area under the smoothed curve, per step (the mean height over the grid),
 /// so runs of different lengths compare.
 pub fn area_under_curve(rows: &[EpisodeRow], window: usize, grid: &[u64]) -> f64 {
-    let ys: Vec<f64> = on_grid(rows, window, grid).into_iter().map(|v| if v.is_nan() { 0.0 } else { v }).collect();
+    let ys: Vec<f64> = on_grid(rows, window, grid)
+        .into_iter()
+        .map(|v| if v.is_nan() { 0.0 } else { v })
+        .collect();
     ys.iter().sum::<f64>() / ys.len().max(1) as f64
 }
 
 /// The first step at which the smoothed return reaches `threshold`.
 pub fn steps_to_threshold(rows: &[EpisodeRow], window: usize, threshold: f64) -> Option<u64> {
     let returns: Vec<f64> = rows.iter().map(|r| r.episode_return).collect();
-    smooth(&returns, window).iter().zip(rows).find(|(v, _)| **v >= threshold).map(|(_, r)| r.step)
+    smooth(&returns, window)
+        .iter()
+        .zip(rows)
+        .find(|(v, _)| **v >= threshold)
+        .map(|(_, r)| r.step)
 }
 
 /// Mean and sample standard deviation.
@@ -128,7 +162,11 @@ pub fn mean_std(xs: &[f64]) -> (f64, f64) {
         return (f64::NAN, f64::NAN);
     }
     let m = xs.iter().sum::<f64>() / n as f64;
-    let var = if n > 1 { xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64 } else { 0.0 };
+    let var = if n > 1 {
+        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
     (m, var.sqrt())
 }
 
@@ -208,6 +246,8 @@ mod tests {
         let (m, s) = mean_std(&[1.0, 3.0]);
         assert_eq!(m, 2.0);
         assert!((s - 2f64.sqrt()).abs() < 1e-12);
-        assert!((area_under_curve(&r, 1, &grid(100, 4)) - (0.0 + 1.0 + 1.0 + 5.0) / 4.0).abs() < 1e-12);
+        assert!(
+            (area_under_curve(&r, 1, &grid(100, 4)) - (0.0 + 1.0 + 1.0 + 5.0) / 4.0).abs() < 1e-12
+        );
     }
 }

@@ -41,7 +41,9 @@ impl CsvLog {
     /// Creates the file with its header.
     pub fn create(path: &Path, header: &[&str]) -> io::Result<Self> {
         let file = File::create(path)?;
-        let mut out = csv::WriterBuilder::new().has_headers(false).from_writer(file);
+        let mut out = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(file);
         out.write_record(header)?;
         Ok(Self { out })
     }
@@ -51,7 +53,11 @@ impl CsvLog {
         let mut file = OpenOptions::new().write(true).open(path)?;
         file.set_len(len)?;
         file.seek(io::SeekFrom::End(0))?;
-        Ok(Self { out: csv::WriterBuilder::new().has_headers(false).from_writer(file) })
+        Ok(Self {
+            out: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(file),
+        })
     }
 
     pub fn write<T: Serialize>(&mut self, row: &T) -> io::Result<()> {
@@ -86,7 +92,8 @@ pub const METRICS_HEADER: [&str; 13] = [
 
 /// Reads a run's `metrics.csv`.
 pub fn read_metrics(path: &Path) -> anyhow::Result<Vec<EpisodeRow>> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let mut r = csv::Reader::from_path(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     r.deserialize()
         .map(|row| row.map_err(|e| anyhow::anyhow!("{}: {e}", path.display())))
         .collect()
@@ -128,7 +135,10 @@ mod tests {
         w.write(&row(30)).unwrap();
         w.flush().unwrap();
         let rows = read_metrics(&p).unwrap();
-        assert_eq!(rows.iter().map(|r| r.step).collect::<Vec<_>>(), vec![10, 30]);
+        assert_eq!(
+            rows.iter().map(|r| r.step).collect::<Vec<_>>(),
+            vec![10, 30]
+        );
         assert!(rows[0].mean_centring_error.is_nan());
         assert_eq!(rows[0].mean_follow_distance, 2.0);
     }

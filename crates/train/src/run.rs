@@ -80,7 +80,9 @@ struct TrainerState {
 /// The seed of training episode `episode` of a run seeded `seed` (a
 /// SplitMix64 mix, so runs with nearby seeds do not share episodes).
 pub fn episode_seed(seed: u64, episode: u64) -> u64 {
-    let mut z = seed.wrapping_add(episode.wrapping_mul(0x9e37_79b9_7f4a_7c15)).wrapping_add(0x632b_e59b_d9b4_e019);
+    let mut z = seed
+        .wrapping_add(episode.wrapping_mul(0x9e37_79b9_7f4a_7c15))
+        .wrapping_add(0x632b_e59b_d9b4_e019);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
@@ -105,13 +107,19 @@ pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Resu
     if run_dir.join("config.toml").exists() {
         bail!("{} already holds a run: resume it with `skyfollow train --resume {}` or pick another --run-dir", run_dir.display(), run_dir.display());
     }
-    std::fs::create_dir_all(run_dir.join("checkpoints")).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    std::fs::create_dir_all(run_dir.join("checkpoints"))
+        .with_context(|| format!("cannot create {}", run_dir.display()))?;
     atomic_write(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
     let env = build_env(&cfg, &opts.backend)?;
     let agent = new_agent(&cfg, &env)?;
     let events = EventWriter::create(run_dir, now_secs() as u64)?;
     let state = TrainerState {
-        events_file: events.path().file_name().unwrap().to_string_lossy().into_owned(),
+        events_file: events
+            .path()
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned(),
         ..Default::default()
     };
     let logs = Logs {
@@ -119,7 +127,15 @@ pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Resu
         evals: CsvLog::create(&run_dir.join("evals.csv"), &EVALS_HEADER)?,
         events,
     };
-    Trainer { run_dir: run_dir.to_path_buf(), cfg, env, agent, state, logs }.run(opts, false)
+    Trainer {
+        run_dir: run_dir.to_path_buf(),
+        cfg,
+        env,
+        agent,
+        state,
+        logs,
+    }
+    .run(opts, false)
 }
 
 /// Continues the run in `run_dir` from its newest checkpoint.
@@ -127,14 +143,20 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
     let cfg = RunConfig::load(&run_dir.join("config.toml"))
         .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
     let ckpts = run_dir.join("checkpoints");
-    let latest = std::fs::read_to_string(ckpts.join("latest"))
-        .with_context(|| format!("{} has no checkpoint yet: start it again", run_dir.display()))?;
+    let latest = std::fs::read_to_string(ckpts.join("latest")).with_context(|| {
+        format!(
+            "{} has no checkpoint yet: start it again",
+            run_dir.display()
+        )
+    })?;
     let ckpt = ckpts.join(latest.trim());
     let state: TrainerState = serde_json::from_slice(&std::fs::read(ckpt.join("trainer.json"))?)
         .with_context(|| format!("bad trainer state in {}", ckpt.display()))?;
     let env = build_env(&cfg, &opts.backend)?;
     let mut agent = new_agent(&cfg, &env)?;
-    agent.load_checkpoint(&ckpt).with_context(|| format!("cannot load checkpoint {}", ckpt.display()))?;
+    agent
+        .load_checkpoint(&ckpt)
+        .with_context(|| format!("cannot load checkpoint {}", ckpt.display()))?;
     if !cfg.agent.save_replay {
         eprintln!("note: save_replay = false: the replay buffer was not saved, so this resume is not exact");
     }
@@ -143,12 +165,30 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         evals: CsvLog::reopen(&run_dir.join("evals.csv"), state.evals_len)?,
         events: EventWriter::reopen(&run_dir.join(&state.events_file), state.events_len)?,
     };
-    Trainer { run_dir: run_dir.to_path_buf(), cfg, env, agent, state, logs }.run(opts, true)
+    Trainer {
+        run_dir: run_dir.to_path_buf(),
+        cfg,
+        env,
+        agent,
+        state,
+        logs,
+    }
+    .run(opts, true)
 }
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
     let [frames, height, width] = env.observation_space().shape;
-    Ok(Agent::new(cfg.agent.clone(), ObsShape { frames, height, width }, env.action_count(), cfg.train.total_steps, cfg.seed)?)
+    Ok(Agent::new(
+        cfg.agent.clone(),
+        ObsShape {
+            frames,
+            height,
+            width,
+        },
+        env.action_count(),
+        cfg.train.total_steps,
+        cfg.seed,
+    )?)
 }
 
 struct Logs {
@@ -172,9 +212,16 @@ impl Trainer {
         let stop_at = opts.stop_at.unwrap_or(total).min(total);
         let mut eval_env = build_env(&self.cfg, &opts.backend)?;
         let bar = progress_bar(opts.progress, total, self.state.step);
-        let mut recent: VecDeque<f64> = crate::metrics::read_metrics(&self.run_dir.join("metrics.csv"))
-            .map(|rows| rows.iter().rev().take(20).map(|r| r.episode_return).collect())
-            .unwrap_or_default();
+        let mut recent: VecDeque<f64> =
+            crate::metrics::read_metrics(&self.run_dir.join("metrics.csv"))
+                .map(|rows| {
+                    rows.iter()
+                        .rev()
+                        .take(20)
+                        .map(|r| r.episode_return)
+                        .collect()
+                })
+                .unwrap_or_default();
 
         // Stand at the start of the episode in flight (replaying its actions on resume).
         let seed = episode_seed(self.cfg.seed, self.state.episode);
@@ -204,7 +251,8 @@ impl Trainer {
             self.state.step += 1;
             let step = self.state.step;
             // 3. remember the transition, 4. learn from replay.
-            self.agent.observe_step(action, s.reward, s.obs.latest(), s.terminated, s.truncated)?;
+            self.agent
+                .observe_step(action, s.reward, s.obs.latest(), s.terminated, s.truncated)?;
             if let Some(u) = self.agent.train_step(step)? {
                 self.state.loss_sum += u.loss as f64;
                 self.state.loss_count += 1;
@@ -213,7 +261,9 @@ impl Trainer {
                     let t = now_secs();
                     self.logs.events.scalar("train/loss", u.loss, step, t)?;
                     self.logs.events.scalar("train/mean_q", u.mean_q, step, t)?;
-                    self.logs.events.scalar("train/grad_norm", u.grad_norm, step, t)?;
+                    self.logs
+                        .events
+                        .scalar("train/grad_norm", u.grad_norm, step, t)?;
                 }
             }
             stats.record(s.reward, &s.info);
@@ -240,7 +290,10 @@ impl Trainer {
                 let summary = self.evaluate(&mut eval_env)?;
                 bar.println(format!(
                     "step {step}: eval return {:.2} ± {:.2}, tracking {:.2}, collisions {:.2}",
-                    summary.mean_return, summary.std_return, summary.tracking_rate, summary.collision_rate
+                    summary.mean_return,
+                    summary.std_return,
+                    summary.tracking_rate,
+                    summary.collision_rate
                 ));
             }
             if step % self.cfg.train.checkpoint_every == 0 {
@@ -261,7 +314,8 @@ impl Trainer {
         let finished = self.state.step >= total;
         let mut final_eval = None;
         if finished {
-            self.agent.save_weights(&self.run_dir.join("final.safetensors"))?;
+            self.agent
+                .save_weights(&self.run_dir.join("final.safetensors"))?;
             let summary = self.evaluate(&mut eval_env)?;
             let elapsed = started.elapsed().as_secs_f64();
             let doc = serde_json::json!({
@@ -271,15 +325,28 @@ impl Trainer {
                 "final_eval": summary,
                 "best_eval_return": self.state.best_eval_return,
             });
-            atomic_write(&self.run_dir.join("summary.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+            atomic_write(
+                &self.run_dir.join("summary.json"),
+                serde_json::to_string_pretty(&doc)?.as_bytes(),
+            )?;
             final_eval = Some(summary);
         }
-        Ok(TrainOutcome { run_dir: self.run_dir, steps: self.state.step, episodes: self.state.episode, finished, final_eval })
+        Ok(TrainOutcome {
+            run_dir: self.run_dir,
+            steps: self.state.step,
+            episodes: self.state.episode,
+            finished,
+            final_eval,
+        })
     }
 
     fn episode_row(&self, stats: &EpisodeStats) -> EpisodeRow {
         let diag = self.agent.diagnostics();
-        let get = |k: &str| diag.iter().find(|(n, _)| *n == k).map_or(f64::NAN, |&(_, v)| v);
+        let get = |k: &str| {
+            diag.iter()
+                .find(|(n, _)| *n == k)
+                .map_or(f64::NAN, |&(_, v)| v)
+        };
         EpisodeRow {
             step: self.state.step,
             episode: self.state.episode,
@@ -293,7 +360,11 @@ impl Trainer {
             epsilon: get("epsilon"),
             explore_fraction: get("explore_fraction"),
             convergence_error: get("convergence_error"),
-            loss: if self.state.loss_count == 0 { f64::NAN } else { self.state.loss_sum / self.state.loss_count as f64 },
+            loss: if self.state.loss_count == 0 {
+                f64::NAN
+            } else {
+                self.state.loss_sum / self.state.loss_count as f64
+            },
         }
     }
 
@@ -304,7 +375,12 @@ impl Trainer {
         ev.scalar("episode/return", row.episode_return as f32, row.step, t)?;
         ev.scalar("episode/length", row.length as f32, row.step, t)?;
         ev.scalar("episode/collided", row.collided as f32, row.step, t)?;
-        ev.scalar("episode/tracking_rate", row.tracking_rate as f32, row.step, t)?;
+        ev.scalar(
+            "episode/tracking_rate",
+            row.tracking_rate as f32,
+            row.step,
+            t,
+        )?;
         for (name, v) in self.agent.diagnostics() {
             ev.scalar(&format!("explore/{name}"), v as f32, row.step, t)?;
         }
@@ -317,17 +393,39 @@ impl Trainer {
         let mut greedy = Greedy(&self.agent);
         let mut eps = Vec::new();
         for i in 0..t.eval_episodes {
-            eps.push(run_episode(eval_env, &mut greedy, t.eval_seed + i as u64, |_, _, _| {})?);
+            eps.push(run_episode(
+                eval_env,
+                &mut greedy,
+                t.eval_seed + i as u64,
+                |_, _, _| {},
+            )?);
         }
         let summary = EvalSummary::from_episodes("d3qn".into(), t.eval_seed, &eps);
         self.logs.evals.write(&summary)?;
         let (step, now) = (self.state.step, now_secs());
-        self.logs.events.scalar("eval/mean_return", summary.mean_return as f32, step, now)?;
-        self.logs.events.scalar("eval/tracking_rate", summary.tracking_rate as f32, step, now)?;
-        self.logs.events.scalar("eval/collision_rate", summary.collision_rate as f32, step, now)?;
-        if self.state.best_eval_return.is_none_or(|b| summary.mean_return > b) {
+        self.logs
+            .events
+            .scalar("eval/mean_return", summary.mean_return as f32, step, now)?;
+        self.logs.events.scalar(
+            "eval/tracking_rate",
+            summary.tracking_rate as f32,
+            step,
+            now,
+        )?;
+        self.logs.events.scalar(
+            "eval/collision_rate",
+            summary.collision_rate as f32,
+            step,
+            now,
+        )?;
+        if self
+            .state
+            .best_eval_return
+            .is_none_or(|b| summary.mean_return > b)
+        {
             self.state.best_eval_return = Some(summary.mean_return);
-            self.agent.save_weights(&self.run_dir.join("best.safetensors"))?;
+            self.agent
+                .save_weights(&self.run_dir.join("best.safetensors"))?;
         }
         Ok(summary)
     }
@@ -343,7 +441,10 @@ impl Trainer {
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir_all(&tmp)?;
         self.agent.save_checkpoint(&tmp)?;
-        atomic_write(&tmp.join("trainer.json"), &serde_json::to_vec_pretty(&self.state)?)?;
+        atomic_write(
+            &tmp.join("trainer.json"),
+            &serde_json::to_vec_pretty(&self.state)?,
+        )?;
         let dst = ckpts.join(&name);
         let _ = std::fs::remove_dir_all(&dst);
         std::fs::rename(&tmp, &dst)?;
@@ -370,7 +471,9 @@ impl Policy for Greedy<'_> {
         "d3qn".into()
     }
     fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
-        self.0.act_greedy(&obs.data).expect("the Env's observations fit the agent it was built for")
+        self.0
+            .act_greedy(&obs.data)
+            .expect("the Env's observations fit the agent it was built for")
     }
 }
 
@@ -388,7 +491,10 @@ fn progress_bar(show: bool, total: u64, pos: u64) -> ProgressBar {
 }
 
 fn now_secs() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
 }
 
 /// Writes `bytes` to a temporary file beside `path`, then renames it over

@@ -31,11 +31,15 @@ pub enum Backend {
 pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
     match backend {
         Backend::Embedded => {
-            let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone()).with_context(|| format!("world {:?}", cfg.world))?;
+            let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone())
+                .with_context(|| format!("world {:?}", cfg.world))?;
             Ok(Box::new(sim))
         }
         Backend::AirSim { addr } => {
-            let cfg = AirSimConfig { addr: addr.clone(), ..cfg.airsim.clone() };
+            let cfg = AirSimConfig {
+                addr: addr.clone(),
+                ..cfg.airsim.clone()
+            };
             Ok(Box::new(AirSimSim::connect(&cfg)?))
         }
     }

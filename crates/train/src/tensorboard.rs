@@ -21,7 +21,10 @@ impl EventWriter {
     pub fn create(dir: &Path, stamp: u64) -> io::Result<Self> {
         let path = dir.join(format!("events.out.tfevents.{stamp:010}.skyfollow"));
         let file = File::create(&path)?;
-        let mut w = Self { path, out: BufWriter::new(file) };
+        let mut w = Self {
+            path,
+            out: BufWriter::new(file),
+        };
         let mut ev = Vec::new();
         field_double(&mut ev, 1, 0.0);
         field_bytes(&mut ev, 3, b"brain.Event:2");
@@ -36,7 +39,10 @@ impl EventWriter {
         file.set_len(len)?;
         let mut file = file;
         file.seek(io::SeekFrom::End(0))?;
-        Ok(Self { path: path.to_path_buf(), out: BufWriter::new(file) })
+        Ok(Self {
+            path: path.to_path_buf(),
+            out: BufWriter::new(file),
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -108,10 +114,17 @@ pub fn read_scalars(path: &Path) -> io::Result<Vec<(String, u64, f32)>> {
     let bytes = std::fs::read(path)?;
     let mut out = Vec::new();
     let mut i = 0;
-    let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", path.display()));
+    let bad = |m: &str| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {m}", path.display()),
+        )
+    };
     while i + 12 <= bytes.len() {
         let len = u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap()) as usize;
-        if masked_crc(&bytes[i..i + 8]) != u32::from_le_bytes(bytes[i + 8..i + 12].try_into().unwrap()) {
+        if masked_crc(&bytes[i..i + 8])
+            != u32::from_le_bytes(bytes[i + 8..i + 12].try_into().unwrap())
+        {
             return Err(bad("bad length checksum"));
         }
         let start = i + 12;
@@ -210,7 +223,10 @@ mod tests {
         // CRC-32C("123456789") = 0xE3069283 (the standard check value).
         assert_eq!(crc32c::crc32c(b"123456789"), 0xE306_9283);
         let c: u32 = 0xE306_9283;
-        assert_eq!(masked_crc(b"123456789"), ((c >> 15) | (c << 17)).wrapping_add(0xa282ead8));
+        assert_eq!(
+            masked_crc(b"123456789"),
+            ((c >> 15) | (c << 17)).wrapping_add(0xa282ead8)
+        );
     }
 
     #[test]
@@ -222,10 +238,22 @@ mod tests {
         w.scalar("train/return", 2.5, 20, 0.0).unwrap();
         w.flush().unwrap();
         let p = w.path().to_path_buf();
-        assert_eq!(read_scalars(&p).unwrap(), vec![("train/return".into(), 10, 1.5), ("train/return".into(), 20, 2.5)]);
+        assert_eq!(
+            read_scalars(&p).unwrap(),
+            vec![
+                ("train/return".into(), 10, 1.5),
+                ("train/return".into(), 20, 2.5)
+            ]
+        );
         let mut w = EventWriter::reopen(&p, cut).unwrap();
         w.scalar("train/loss", 0.25, 20, 0.0).unwrap();
         w.flush().unwrap();
-        assert_eq!(read_scalars(&p).unwrap(), vec![("train/return".into(), 10, 1.5), ("train/loss".into(), 20, 0.25)]);
+        assert_eq!(
+            read_scalars(&p).unwrap(),
+            vec![
+                ("train/return".into(), 10, 1.5),
+                ("train/loss".into(), 20, 0.25)
+            ]
+        );
     }
 }

@@ -35,7 +35,15 @@ fn run_pair(strategy: &str) {
     assert!(a.finished);
 
     // Stop mid-episode (130 is not a multiple of max_steps), then resume.
-    let b = start(&two, cfg.clone(), TrainOptions { stop_at: Some(130), ..Default::default() }).unwrap();
+    let b = start(
+        &two,
+        cfg.clone(),
+        TrainOptions {
+            stop_at: Some(130),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert!(!b.finished);
     assert_eq!(b.steps, 130);
     let b = resume(&two, TrainOptions::default()).unwrap();
@@ -43,14 +51,26 @@ fn run_pair(strategy: &str) {
     assert_eq!(a.steps, b.steps);
     assert_eq!(a.episodes, b.episodes);
 
-    for f in ["final.safetensors", "metrics.csv", "evals.csv", "best.safetensors"] {
+    for f in [
+        "final.safetensors",
+        "metrics.csv",
+        "evals.csv",
+        "best.safetensors",
+    ] {
         let x = std::fs::read(one.join(f)).unwrap();
         let y = std::fs::read(two.join(f)).unwrap();
         assert!(x == y, "{f} differs after resume ({strategy})");
     }
     let rows = skyfollow_train::metrics::read_metrics(&one.join("metrics.csv")).unwrap();
-    assert!(rows.len() >= 5, "expected several episodes, got {}", rows.len());
-    assert!(rows.iter().any(|r| r.loss.is_finite()), "no updates happened");
+    assert!(
+        rows.len() >= 5,
+        "expected several episodes, got {}",
+        rows.len()
+    );
+    assert!(
+        rows.iter().any(|r| r.loss.is_finite()),
+        "no updates happened"
+    );
 }
 
 #[test]
@@ -70,6 +90,8 @@ fn refuses_to_overwrite_a_run_and_names_resume() {
     cfg.train.total_steps = 20;
     cfg.train.eval_every = 0;
     start(dir.path(), cfg.clone(), TrainOptions::default()).unwrap();
-    let e = start(dir.path(), cfg, TrainOptions::default()).unwrap_err().to_string();
+    let e = start(dir.path(), cfg, TrainOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--resume"), "{e}");
 }

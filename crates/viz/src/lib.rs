@@ -8,6 +8,9 @@
 //! [`record`] renders episode frames and writes them as a GIF (Figures
 //! 10-11), [`episode`] collects them from a live `FollowEnv`; [`text`]
 //! draws with an embedded font, so no system fonts are needed.
+//!
+//! - [`image_io`]: PNG/JPEG files to and from the simulator's [`skyfollow_sim::Image`].
+//! - [`annotate`]: detection boxes and labels drawn into an image.
 
 pub mod draw;
 pub mod images;
@@ -30,3 +33,6 @@ pub use record::{
 pub mod episode;
 
 pub use episode::record_episode;
+
+pub mod annotate;
+pub mod image_io;

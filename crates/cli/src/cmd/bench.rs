@@ -21,6 +21,8 @@ pub enum BenchCommand {
     Airsim(super::bench_airsim::AirsimBench),
     /// D3QN training: updates/s for one batch update and batch-1 action latency.
     Train(super::bench_train::TrainArgs),
+    /// Per-frame latency of each detector this build can run.
+    Detect(super::detect::BenchDetectArgs),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
@@ -28,6 +30,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Sim(b) => bench_sim(b),
         BenchCommand::Airsim(b) => super::bench_airsim::run(b),
         BenchCommand::Train(a) => super::bench_train::run(a),
+        BenchCommand::Detect(a) => super::detect::bench(a),
     }
 }
 

@@ -2,7 +2,6 @@
 
 use clap::Args;
 
-
 #[derive(Args)]
 pub struct TrainArgs {
     /// Transitions per update.

@@ -52,7 +52,12 @@ impl TaskArgs {
                 }
                 Ok(Backend::Embedded)
             }
-            "airsim" => Ok(Backend::AirSim { addr: self.airsim_addr.clone().unwrap_or_else(|| cfg.airsim.addr.clone()) }),
+            "airsim" => Ok(Backend::AirSim {
+                addr: self
+                    .airsim_addr
+                    .clone()
+                    .unwrap_or_else(|| cfg.airsim.addr.clone()),
+            }),
             other => anyhow::bail!("--backend {other:?}: expected `embedded` or `airsim`"),
         }
     }

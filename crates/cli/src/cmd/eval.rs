@@ -33,7 +33,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let mut env = build_env(&cfg, &a.task.backend(&cfg)?)?;
     let mut policy = build_policy(&a.policy, &cfg, &env)?;
     let bar = ProgressBar::new(a.episodes as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} episodes | ETA {eta} | {msg}")?);
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:30} {pos}/{len} episodes | ETA {eta} | {msg}",
+    )?);
     let summary = evaluate(&mut env, &mut policy, a.episodes, a.seed, |e| {
         bar.inc(1);
         bar.set_message(format!("last return {:.2}", e.episode_return));
@@ -55,13 +57,33 @@ pub fn table(world: &str, s: &EvalSummary) -> String {
     let rows = [
         ("policy", s.policy.clone()),
         ("world", world.to_string()),
-        ("episodes", format!("{} (seeds {}..{})", s.episodes, s.seed, s.seed + s.episodes as u64)),
-        ("mean_return", format!("{:.3} ± {:.3}", s.mean_return, s.std_return)),
+        (
+            "episodes",
+            format!(
+                "{} (seeds {}..{})",
+                s.episodes,
+                s.seed,
+                s.seed + s.episodes as u64
+            ),
+        ),
+        (
+            "mean_return",
+            format!("{:.3} ± {:.3}", s.mean_return, s.std_return),
+        ),
         ("mean_length", format!("{:.1} steps", s.mean_length)),
         ("collision_rate", format!("{:.3}", s.collision_rate)),
         ("tracking_rate", format!("{:.3}", s.tracking_rate)),
-        ("mean_centring_error", format!("{:.3}", s.mean_centring_error)),
-        ("mean_follow_distance", format!("{:.2} m", s.mean_follow_distance)),
+        (
+            "mean_centring_error",
+            format!("{:.3}", s.mean_centring_error),
+        ),
+        (
+            "mean_follow_distance",
+            format!("{:.2} m", s.mean_follow_distance),
+        ),
     ];
-    rows.iter().map(|(k, v)| format!("{k:<22} {v}")).collect::<Vec<_>>().join("\n")
+    rows.iter()
+        .map(|(k, v)| format!("{k:<22} {v}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }

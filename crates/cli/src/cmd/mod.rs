@@ -2,9 +2,11 @@
 pub mod bench;
 pub mod bench_airsim;
 pub mod bench_train;
-pub mod preview;
-pub mod serve;
 pub mod common;
 pub mod config;
+pub mod detect;
 pub mod eval;
+pub mod models;
+pub mod preview;
+pub mod serve;
 pub mod train;

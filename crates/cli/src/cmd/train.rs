@@ -43,7 +43,12 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             }
         });
     }
-    let opts = |backend| TrainOptions { stop_at: a.stop_at, progress: true, interrupt: Some(&interrupt), backend };
+    let opts = |backend| TrainOptions {
+        stop_at: a.stop_at,
+        progress: true,
+        interrupt: Some(&interrupt),
+        backend,
+    };
     let outcome = match &a.resume {
         Some(dir) => {
             let cfg = skyfollow_train::RunConfig::load(&dir.join("config.toml"))?;
@@ -62,19 +67,37 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             }
             cfg.validate()?;
             let dir = a.run_dir.clone().unwrap_or_else(|| {
-                let world = std::path::Path::new(&cfg.world).file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
-                PathBuf::from(format!("runs/{world}-{}-s{}", cfg.agent.exploration.strategy, cfg.seed))
+                let world = std::path::Path::new(&cfg.world)
+                    .file_stem()
+                    .map_or("world".into(), |s| s.to_string_lossy().into_owned());
+                PathBuf::from(format!(
+                    "runs/{world}-{}-s{}",
+                    cfg.agent.exploration.strategy, cfg.seed
+                ))
             });
-            eprintln!("training in {} ({} steps)", dir.display(), cfg.train.total_steps);
+            eprintln!(
+                "training in {} ({} steps)",
+                dir.display(),
+                cfg.train.total_steps
+            );
             let backend = a.task.backend(&cfg)?;
             start(&dir, cfg, opts(backend))?
         }
     };
     if outcome.finished {
-        println!("run {} finished: {} steps, {} episodes", outcome.run_dir.display(), outcome.steps, outcome.episodes);
+        println!(
+            "run {} finished: {} steps, {} episodes",
+            outcome.run_dir.display(),
+            outcome.steps,
+            outcome.episodes
+        );
         if let Some(s) = &outcome.final_eval {
-            println!("final greedy evaluation (policy {}):", outcome.run_dir.join("final.safetensors").display());
-            let world = skyfollow_train::RunConfig::load(&outcome.run_dir.join("config.toml"))?.world;
+            println!(
+                "final greedy evaluation (policy {}):",
+                outcome.run_dir.join("final.safetensors").display()
+            );
+            let world =
+                skyfollow_train::RunConfig::load(&outcome.run_dir.join("config.toml"))?.world;
             println!("{}", table(&world, s));
         }
     } else {
