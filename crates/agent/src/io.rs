@@ -89,8 +89,46 @@ pub fn save_f32_tensors(
             ))
         })
         .collect::<Result<Vec<_>, AgentError>>()?;
-    let out = safetensors::serialize(views, Some(meta))?;
+    let out = deterministic_header(safetensors::serialize(views, Some(meta))?);
     write_atomic(path, |w| Ok(w.write_all(&out)?))
+}
+
+/// safetensors writes its metadata from a `HashMap`, so two saves of the
+/// same tensors can differ in key order. Rewrites the header with sorted keys
+/// (same length: the same characters in another order), so identical state
+/// gives identical files, which exact-resume checks rely on.
+pub fn deterministic_header(mut bytes: Vec<u8>) -> Vec<u8> {
+    fn sorted(v: serde_json::Value) -> serde_json::Value {
+        match v {
+            serde_json::Value::Object(m) => {
+                let b: std::collections::BTreeMap<String, serde_json::Value> =
+                    m.into_iter().map(|(k, v)| (k, sorted(v))).collect();
+                serde_json::to_value(b).unwrap_or(serde_json::Value::Null)
+            }
+            other => other,
+        }
+    }
+    let Some(len) = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().unwrap()) as usize)
+    else {
+        return bytes;
+    };
+    let Some(header) = bytes.get(8..8 + len) else {
+        return bytes;
+    };
+    let Ok(v) = serde_json::from_slice::<serde_json::Value>(header) else {
+        return bytes;
+    };
+    let Ok(mut text) = serde_json::to_vec(&sorted(v)) else {
+        return bytes;
+    };
+    if text.len() > len {
+        return bytes;
+    }
+    text.resize(len, b' ');
+    bytes[8..8 + len].copy_from_slice(&text);
+    bytes
 }
 
 /// Reads every f32 tensor and the metadata of a safetensors file.

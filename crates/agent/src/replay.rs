@@ -321,7 +321,8 @@ impl ReplayBuffer {
         ]
         .into();
         crate::io::write_atomic(path, |w| {
-            let bytes = safetensors::serialize(tensors, Some(meta))?;
+            let bytes =
+                crate::io::deterministic_header(safetensors::serialize(tensors, Some(meta))?);
             w.write_all(&bytes)?;
             Ok(())
         })

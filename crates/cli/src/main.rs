@@ -24,6 +24,12 @@ enum Command {
     Train(cmd::train::TrainArgs),
     /// Evaluate a policy (random, servo or a trained .safetensors) over N episodes.
     Eval(cmd::eval::EvalArgs),
+    /// Record one episode as an animated GIF (depth view + top-down map).
+    Record(cmd::record::RecordArgs),
+    /// Learning curves and a summary table for existing runs.
+    Plot(cmd::plot::PlotArgs),
+    /// Train every (exploration strategy, seed) pair, then plot and tabulate them.
+    Compare(cmd::plot::CompareArgs),
     /// Show the configuration's documented defaults.
     Config(cmd::config::ConfigArgs),
     /// Benchmarks, each printing one JSON object with `--json`.
@@ -45,6 +51,9 @@ fn main() {
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Config(a) => cmd::config::run(a),
+        Command::Record(a) => cmd::record::run(a),
+        Command::Plot(a) => cmd::plot::plot(a),
+        Command::Compare(a) => cmd::plot::compare(a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::Serve(a) => cmd::serve::run(a),
         Command::Detect(a) => cmd::detect::run(a),

@@ -95,3 +95,19 @@ fn refuses_to_overwrite_a_run_and_names_resume() {
         .to_string();
     assert!(e.contains("--resume"), "{e}");
 }
+
+#[test]
+fn same_seed_same_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    start(&a, cfg.clone(), TrainOptions::default()).unwrap();
+    start(&b, cfg, TrainOptions::default()).unwrap();
+    for f in ["metrics.csv", "final.safetensors"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between two runs of one seed"
+        );
+    }
+}

@@ -47,43 +47,43 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         v["detector"] = serde_json::Value::String(cfg.detector.kind.clone());
         println!("{}", serde_json::to_string(&v)?);
     } else {
-        println!("{}", table(&cfg.world, &summary));
+        println!(
+            "{}",
+            comparison_table(&cfg.world, std::slice::from_ref(&summary))
+        );
     }
     Ok(())
 }
 
-/// The summary as an aligned two-column table.
-pub fn table(world: &str, s: &EvalSummary) -> String {
-    let rows = [
-        ("policy", s.policy.clone()),
-        ("world", world.to_string()),
-        (
-            "episodes",
-            format!(
-                "{} (seeds {}..{})",
-                s.episodes,
-                s.seed,
-                s.seed + s.episodes as u64
-            ),
-        ),
-        (
-            "mean_return",
-            format!("{:.3} ± {:.3}", s.mean_return, s.std_return),
-        ),
-        ("mean_length", format!("{:.1} steps", s.mean_length)),
-        ("collision_rate", format!("{:.3}", s.collision_rate)),
-        ("tracking_rate", format!("{:.3}", s.tracking_rate)),
-        (
-            "mean_centring_error",
-            format!("{:.3}", s.mean_centring_error),
-        ),
-        (
-            "mean_follow_distance",
-            format!("{:.2} m", s.mean_follow_distance),
-        ),
+/// Evaluation summaries side by side, one column per policy.
+pub fn comparison_table(world: &str, rows: &[EvalSummary]) -> String {
+    let fields: [(&str, &dyn Fn(&EvalSummary) -> String); 8] = [
+        ("policy", &|s| {
+            s.policy.rsplit('/').next().unwrap_or(&s.policy).to_string()
+        }),
+        ("mean_return", &|s| {
+            format!("{:.2} ± {:.2}", s.mean_return, s.std_return)
+        }),
+        ("mean_length (steps)", &|s| format!("{:.1}", s.mean_length)),
+        ("collision_rate", &|s| format!("{:.3}", s.collision_rate)),
+        ("tracking_rate", &|s| format!("{:.3}", s.tracking_rate)),
+        ("mean_centring_error", &|s| {
+            format!("{:.3}", s.mean_centring_error)
+        }),
+        ("mean_follow_distance (m)", &|s| {
+            format!("{:.2}", s.mean_follow_distance)
+        }),
+        ("episodes (first seed)", &|s| {
+            format!("{} ({})", s.episodes, s.seed)
+        }),
     ];
-    rows.iter()
-        .map(|(k, v)| format!("{k:<22} {v}"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    let mut out = format!("world: {world}\n");
+    for (name, f) in fields {
+        out += &format!("{name:<26}");
+        for r in rows {
+            out += &format!("{:>22}", f(r));
+        }
+        out += "\n";
+    }
+    out
 }

@@ -7,6 +7,8 @@ pub mod config;
 pub mod detect;
 pub mod eval;
 pub mod models;
+pub mod plot;
 pub mod preview;
+pub mod record;
 pub mod serve;
 pub mod train;

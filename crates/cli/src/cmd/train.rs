@@ -1,8 +1,11 @@
 //! `skyfollow train`: a training run, or `--resume` of one.
 
 use super::common::TaskArgs;
-use super::eval::table;
+use super::eval::comparison_table;
 use clap::Args;
+use skyfollow_task::evaluate;
+use skyfollow_train::policies::build_policy;
+use skyfollow_train::setup::build_env;
 use skyfollow_train::{resume, start, TrainOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -92,13 +95,27 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             outcome.episodes
         );
         if let Some(s) = &outcome.final_eval {
+            let cfg = skyfollow_train::RunConfig::load(&outcome.run_dir.join("config.toml"))?;
+            let backend = a.task.backend(&cfg)?;
             println!(
-                "final greedy evaluation (policy {}):",
-                outcome.run_dir.join("final.safetensors").display()
+                "\nfinal greedy evaluation of {} against the baselines, on the same {} episodes (seeds {}..):\n",
+                outcome.run_dir.join("final.safetensors").display(),
+                cfg.train.eval_episodes,
+                cfg.train.eval_seed
             );
-            let world =
-                skyfollow_train::RunConfig::load(&outcome.run_dir.join("config.toml"))?.world;
-            println!("{}", table(&world, s));
+            let mut rows = vec![s.clone()];
+            for name in ["servo", "random"] {
+                let mut env = build_env(&cfg, &backend)?;
+                let mut p = build_policy(name, &cfg, &env)?;
+                rows.push(evaluate(
+                    &mut env,
+                    &mut p,
+                    cfg.train.eval_episodes,
+                    cfg.train.eval_seed,
+                    |_| {},
+                )?);
+            }
+            println!("{}", comparison_table(&cfg.world, &rows));
         }
     } else {
         println!(

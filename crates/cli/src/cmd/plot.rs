@@ -1,0 +1,177 @@
+//! `skyfollow plot` and `skyfollow compare`: learning curves over seeds.
+
+use super::common::TaskArgs;
+use clap::Args;
+use skyfollow_train::compare::{
+    find_runs, group, load_run, markdown_table, plan, summarize, train_all, write_summary_csv,
+    SummaryOptions,
+};
+use skyfollow_viz::{write_curves, CurvePlot, Series};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Run directories (or folders holding them), grouped by exploration strategy.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Where curves.png / curves.svg / summary.csv go.
+    #[arg(long, default_value = ".")]
+    pub out: PathBuf,
+    /// Moving-average window, episodes.
+    #[arg(long, default_value_t = 20)]
+    pub window: usize,
+    /// Return that "steps to threshold" waits for (default: 75% of the best final return).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+}
+
+#[derive(Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    pub task: TaskArgs,
+    /// Comma-separated exploration strategies.
+    #[arg(long, default_value = "epsilon,adaptive-epsilon,convergence")]
+    pub explore: String,
+    /// Seeds per strategy (seeds 1..=N).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Steps per run; overrides `train.total_steps`.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Runs trained at once.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Output folder (runs go under OUT/runs/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Moving-average window, episodes.
+    #[arg(long, default_value_t = 20)]
+    pub window: usize,
+    /// Return that "steps to threshold" waits for (default: 75% of the best final return).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+}
+
+pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
+    let specs = find_runs(&a.runs)?;
+    if specs.is_empty() {
+        anyhow::bail!("no run directories (with metrics.csv) under the given paths");
+    }
+    let opts = SummaryOptions {
+        window: a.window,
+        threshold: a.threshold,
+        ..Default::default()
+    };
+    let table = write_outputs(&a.out, specs, &opts, None)?;
+    print!("{table}");
+    Ok(())
+}
+
+pub fn compare(a: CompareArgs) -> anyhow::Result<()> {
+    let mut cfg = a.task.resolve()?;
+    if let Some(s) = a.steps {
+        cfg.train.total_steps = s;
+    }
+    cfg.validate()?;
+    if a.seeds == 0 {
+        anyhow::bail!("--seeds 0: expected at least 1 seed");
+    }
+    let strategies: Vec<String> = a
+        .explore
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect();
+    for s in &strategies {
+        let mut c = cfg.clone();
+        c.agent.exploration.strategy = s.clone();
+        c.validate()
+            .map_err(|e| anyhow::anyhow!("--explore {s}: {e:#}"))?;
+    }
+    let seeds: Vec<u64> = (1..=a.seeds).collect();
+    let runs = plan(&a.out, &strategies, &seeds);
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let f = interrupt.clone();
+        let _ = ctrlc::set_handler(move || f.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
+    let bar = indicatif::ProgressBar::new(runs.len() as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template(
+        "{bar:30} {pos}/{len} runs | {elapsed} | ETA {eta} | {msg}",
+    )?);
+    train_all(&cfg, &runs, a.jobs, Some(&interrupt), &|r, _, _| {
+        bar.inc(1);
+        bar.set_message(format!("{} seed {} done", r.strategy, r.seed));
+    })?;
+    bar.finish_and_clear();
+    if interrupt.load(std::sync::atomic::Ordering::Relaxed) {
+        println!("interrupted: run the same command again to continue");
+        return Ok(());
+    }
+    let opts = SummaryOptions {
+        window: a.window,
+        threshold: a.threshold,
+        ..Default::default()
+    };
+    let cmdline = std::env::args().collect::<Vec<_>>().join(" ");
+    let table = write_outputs(&a.out, runs, &opts, Some((&cmdline, &cfg.world)))?;
+    print!("{table}");
+    Ok(())
+}
+
+/// curves.png/.svg, summary.csv and (for compare) compare.md; returns the table.
+fn write_outputs(
+    out: &Path,
+    specs: Vec<skyfollow_train::compare::RunSpec>,
+    opts: &SummaryOptions,
+    command: Option<(&str, &str)>,
+) -> anyhow::Result<String> {
+    std::fs::create_dir_all(out)?;
+    let data = specs
+        .into_iter()
+        .map(load_run)
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let groups = group(data);
+    let seeds = groups.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
+    let (curves, rows, threshold) = summarize(&groups, opts);
+    let plot = CurvePlot {
+        title: "Cumulative reward per episode".into(),
+        subtitle: format!(
+            "{seeds} seed(s) per strategy: mean and 95% bootstrap band, moving average over {} episodes",
+            opts.window
+        ),
+        x_label: "environment steps".into(),
+        y_label: "episode return".into(),
+        series: curves
+            .iter()
+            .map(|c| Series {
+                label: c.label.clone(),
+                steps: c.steps.clone(),
+                mean: c.bands.iter().map(|b| b.mean).collect(),
+                lo: c.bands.iter().map(|b| b.lo).collect(),
+                hi: c.bands.iter().map(|b| b.hi).collect(),
+            })
+            .collect(),
+    };
+    let files = write_curves(&plot, out)?;
+    write_summary_csv(&out.join("summary.csv"), &rows)?;
+    let table = markdown_table(&rows, threshold);
+    if let Some((cmdline, world)) = command {
+        let md = format!(
+            "# Exploration comparison: {world}\n\n![learning curves](curves.png)\n\n{table}\n\
+             Final return: mean episode return over the last 10% of training steps. AUC: mean height of the \
+             smoothed curve over the run. Eval: greedy evaluation at the end of each run. ± is the standard \
+             deviation over seeds.\n\nProduced by:\n\n```sh\n{cmdline}\n```\n\nskyfollow {}\n",
+            env!("CARGO_PKG_VERSION")
+        );
+        std::fs::write(out.join("compare.md"), md)?;
+    }
+    Ok(format!(
+        "{table}\nwrote {}, {}, {}\n",
+        files.png.display(),
+        files.svg.display(),
+        out.join("summary.csv").display()
+    ))
+}

@@ -1,0 +1,79 @@
+//! `skyfollow record`: one episode as an animated GIF (first-person depth
+//! with the detected box, beside a top-down map with trails).
+
+use super::common::TaskArgs;
+use clap::Args;
+use skyfollow_sim::World;
+use skyfollow_train::policies::build_policy;
+use skyfollow_train::setup::build_env;
+use skyfollow_viz::{record_episode, world_map, write_gif, RecordStyle};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct RecordArgs {
+    /// `random`, `servo`, or a trained policy file (`*.safetensors`).
+    #[arg(long)]
+    pub policy: String,
+    #[command(flatten)]
+    pub task: TaskArgs,
+    /// Episode seed.
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// Step limit of the recorded episode (default: the config's `task.max_steps`).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Output GIF.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(a: RecordArgs) -> anyhow::Result<()> {
+    let mut cfg = a.task.resolve()?;
+    if let Some(n) = a.steps {
+        if n == 0 {
+            anyhow::bail!("--steps 0: expected at least 1 step");
+        }
+        cfg.task.max_steps = n;
+    }
+    let backend = a.task.backend(&cfg)?;
+    if backend != skyfollow_train::setup::Backend::Embedded {
+        anyhow::bail!("record draws the embedded world's map: use --backend embedded");
+    }
+    let world = World::load(&cfg.world)?;
+    let mut env = build_env(&cfg, &backend)?;
+    let camera = skyfollow_sim::Simulator::camera(env.sim());
+    let mut policy = build_policy(&a.policy, &cfg, &env)?;
+    let (records, stats) = record_episode(&mut env, &mut policy, a.seed)?;
+    let style = RecordStyle {
+        depth_max: cfg.task.observation.d_max,
+        title: format!(
+            "{} · {} · seed {}",
+            policy.name().rsplit('/').next().unwrap_or(""),
+            world.name,
+            a.seed
+        ),
+        ..RecordStyle::default()
+    };
+    let px_per_m = (820.0 / (world.size.x + 1.2))
+        .min(450.0 / (world.size.y + 1.2))
+        .max(4.0);
+    let map = world_map(&world, Some(camera), px_per_m);
+    let gif = write_gif(&a.out, &records, &style, map)?;
+    println!(
+        "{}: {} frames {}x{}, {:.0} kB; return {:.2}, {} steps, tracking {:.2}, {}",
+        gif.path.display(),
+        gif.frames,
+        gif.width,
+        gif.height,
+        gif.bytes as f64 / 1e3,
+        stats.episode_return,
+        stats.length,
+        stats.tracking_rate(),
+        if stats.collided {
+            "ended in a collision"
+        } else {
+            "no collision"
+        }
+    );
+    Ok(())
+}
