@@ -127,15 +127,14 @@ pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Resu
         evals: CsvLog::create(&run_dir.join("evals.csv"), &EVALS_HEADER)?,
         events,
     };
-    Trainer {
-        run_dir: run_dir.to_path_buf(),
+    let parts = Parts {
         cfg,
         env,
         agent,
         state,
         logs,
-    }
-    .run(opts, false)
+    };
+    Trainer::new(run_dir, parts).run(opts, false)
 }
 
 /// Continues the run in `run_dir` from its newest checkpoint.
@@ -165,15 +164,14 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         evals: CsvLog::reopen(&run_dir.join("evals.csv"), state.evals_len)?,
         events: EventWriter::reopen(&run_dir.join(&state.events_file), state.events_len)?,
     };
-    Trainer {
-        run_dir: run_dir.to_path_buf(),
+    let parts = Parts {
         cfg,
         env,
         agent,
         state,
         logs,
-    }
-    .run(opts, true)
+    };
+    Trainer::new(run_dir, parts).run(opts, true)
 }
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
@@ -206,7 +204,34 @@ struct Trainer {
     logs: Logs,
 }
 
+/// What [`start`] builds fresh and [`resume`] loads from a checkpoint.
+struct Parts {
+    cfg: RunConfig,
+    env: Env,
+    agent: Agent,
+    state: TrainerState,
+    logs: Logs,
+}
+
 impl Trainer {
+    fn new(run_dir: &Path, p: Parts) -> Self {
+        let Parts {
+            cfg,
+            env,
+            agent,
+            state,
+            logs,
+        } = p;
+        Trainer {
+            run_dir: run_dir.to_path_buf(),
+            cfg,
+            env,
+            agent,
+            state,
+            logs,
+        }
+    }
+
     fn run(mut self, opts: TrainOptions, resumed: bool) -> anyhow::Result<TrainOutcome> {
         let total = self.cfg.train.total_steps;
         let stop_at = opts.stop_at.unwrap_or(total).min(total);

@@ -184,15 +184,7 @@ pub(crate) fn handle(
             if w.touched_down {
                 // Back up from a `land`: climb like any motion.
                 let z = w.origin.z - w.sim.config().start_altitude;
-                let m = Motion {
-                    forward: 0.0,
-                    vertical: Vertical::HoldZ(z),
-                    yaw: Yaw::Rate(0.0),
-                    remaining: timeout,
-                    until_z: Some(z),
-                    landing: false,
-                };
-                return moving(w, m);
+                return moving(w, Motion::to_altitude(z, timeout, false));
             }
             skyfollow_sim::Simulator::takeoff(&mut w.sim).map_err(|e| format!("takeoff: {e}"))?;
             now(&true)
@@ -207,15 +199,7 @@ pub(crate) fn handle(
             // Down to just above the start point (the floor counts as an
             // obstacle for the embedded drone once it has flown).
             let z = w.origin.z - 0.05;
-            let m = Motion {
-                forward: 0.0,
-                vertical: Vertical::HoldZ(z),
-                yaw: Yaw::Rate(0.0),
-                remaining: timeout,
-                until_z: Some(z),
-                landing: true,
-            };
-            moving(w, m)
+            moving(w, Motion::to_altitude(z, timeout, true))
         }
         "moveByVelocity" | "moveByVelocityZ" | "moveByVelocityBodyFrame" => {
             velocity_move(w, method, a)

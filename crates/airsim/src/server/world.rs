@@ -51,6 +51,19 @@ pub(crate) struct Motion {
 }
 
 impl Motion {
+    /// Straight up or down to world NED `z`, within `timeout` seconds
+    /// (`takeoff` and `land`; `landing` marks the latter).
+    pub(crate) fn to_altitude(z: f32, timeout: f64, landing: bool) -> Self {
+        Motion {
+            forward: 0.0,
+            vertical: Vertical::HoldZ(z),
+            yaw: Yaw::Rate(0.0),
+            remaining: timeout,
+            until_z: Some(z),
+            landing,
+        }
+    }
+
     /// Whether the command can be handed to the simulator once for the whole
     /// chunk (no feedback): this keeps lock-step stepping bit-identical to
     /// the in-process backend.
