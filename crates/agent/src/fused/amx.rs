@@ -267,6 +267,97 @@ impl PackedA {
     }
 }
 
+/// A right operand gathered straight from a convolution's input into tile
+/// order: `G[p, j] = x[depth[p] + col[j]]`, `p < depth.len()` the depth. With
+/// im2col's row and column offsets (see [`crate::fused::conv::ColIndex`]) it
+/// is the column matrix (depth = kernel taps, the forward) or its transpose
+/// (depth = output positions, the weight gradient), without writing the f32
+/// columns first: one pass over the input instead of three over the columns.
+#[derive(Default)]
+pub struct PackedB {
+    data: Vec<u16>,
+    k: usize,
+    n: usize,
+}
+
+impl PackedB {
+    /// Gathers and packs `G` (layout of [`pack_b`]). Needs [`available`].
+    ///
+    /// # Panics
+    /// If an offset pair reaches outside `x`.
+    pub fn gather(&mut self, x: &[f32], depth: &[i32], col: &[i32]) {
+        assert!(available());
+        let reach = |o: &[i32]| o.iter().copied().max().unwrap_or(0);
+        let least = |o: &[i32]| o.iter().copied().min().unwrap_or(0);
+        assert!(
+            least(depth) >= 0 && least(col) >= 0 && (reach(depth) + reach(col)) < x.len() as i32,
+            "gather outside its input"
+        );
+        let (k, n) = (depth.len(), col.len());
+        let len = k.div_ceil(32) * n.div_ceil(32) * 1024;
+        if self.data.len() < len {
+            self.data.resize(len, 0);
+        }
+        // SAFETY: AVX512-BF16 is present; every offset pair is inside `x` (checked).
+        unsafe { pack_b_gather(x.as_ptr(), depth, col, &mut self.data) };
+        (self.k, self.n) = (k, n);
+    }
+
+    /// `dst (+)= a * G` for `a` of `m x k` (`k` as gathered).
+    ///
+    /// # Safety
+    /// As [`gemm`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
+    pub unsafe fn gemm(&self, m: usize, a: Mat, dst: *mut f32, ds: (isize, isize), acc: bool) {
+        let kt = self.k.div_ceil(32);
+        PACK.with(|p| {
+            let mut p = p.borrow_mut();
+            let pa = &mut p.0;
+            if pa.len() < m.div_ceil(32) * kt * 1024 {
+                pa.resize(m.div_ceil(32) * kt * 1024, 0);
+            }
+            pack_a(a, m, self.k, pa);
+            kernel(m, self.n, kt, dst, ds, acc, pa, &self.data);
+        })
+    }
+}
+
+/// Packs `G[p, j] = x[depth[p] + col[j]]` in [`pack_b`]'s tile order: each
+/// tile row is 16 columns of one depth pair, two masked 16-lane gathers.
+#[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+unsafe fn pack_b_gather(x: *const f32, depth: &[i32], col: &[i32], out: &mut [u16]) {
+    let (k, n) = (depth.len(), col.len());
+    let kt = k.div_ceil(32);
+    let o = out.as_mut_ptr();
+    let zero = _mm512_setzero_ps();
+    let row = |p: usize, idx: __m512i, m: u16| -> __m512i {
+        if p >= k || m == 0 {
+            return _mm512_setzero_si512();
+        }
+        let v = _mm512_mask_i32gather_ps::<4>(zero, m, idx, x.offset(depth[p] as isize));
+        _mm512_cvtepu16_epi32(std::mem::transmute::<__m256bh, __m256i>(_mm512_cvtneps_pbh(v)))
+    };
+    for jc in 0..n.div_ceil(16) {
+        let (nj, t) = (jc / 2, jc % 2);
+        let m = mask(n - jc * 16);
+        let idx = _mm512_maskz_loadu_epi32(m, col.as_ptr().add(jc * 16));
+        for ki in 0..kt {
+            let tile = o.add((nj * kt + ki) * 1024 + t * 512);
+            for kr in 0..16 {
+                let p = ki * 32 + 2 * kr;
+                let v = _mm512_or_si512(row(p, idx, m), _mm512_slli_epi32::<16>(row(p + 1, idx, m)));
+                _mm512_storeu_si512(tile.add(kr * 32) as *mut __m512i, v);
+            }
+        }
+    }
+    // An odd last 16-column tile of a 32-column block is all padding.
+    if n.div_ceil(16) % 2 == 1 {
+        let nj = n.div_ceil(32) - 1;
+        for ki in 0..kt {
+            std::ptr::write_bytes(o.add((nj * kt + ki) * 1024 + 512), 0, 512);
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 unsafe fn run(
     m: usize,
@@ -394,6 +485,39 @@ unsafe fn kernel(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gathered_operand_matches_the_dense_one() {
+        if !available() {
+            eprintln!("no AMX-BF16 here: skipped");
+            return;
+        }
+        // x holds small integers (exact in bf16); G[p, j] = x[depth[p] + col[j]].
+        let x: Vec<f32> = (0..400).map(|i| ((i * 7 % 23) as f32) - 11.0).collect();
+        let (m, k, n) = (35, 37, 41);
+        let depth: Vec<i32> = (0..k as i32).map(|p| (p * 5) % 97).collect();
+        let col: Vec<i32> = (0..n as i32).map(|j| (j * 3) % 101 + 100).collect();
+        let a: Vec<f32> = (0..m * k).map(|i| ((i * 5 % 9) as f32) - 4.0).collect();
+        let g: Vec<f32> = (0..k * n)
+            .map(|i| x[(depth[i / n] + col[i % n]) as usize])
+            .collect();
+        let mut want = vec![0.0f32; m * n];
+        unsafe { gemm(m, n, k, MatMut::rows(&mut want, n), false, Mat::rows(&a, k), Mat::rows(&g, n)) };
+        let mut pb = PackedB::default();
+        pb.gather(&x, &depth, &col);
+        let mut got = vec![1.0f32; m * n];
+        unsafe { pb.gemm(m, Mat::rows(&a, k), got.as_mut_ptr(), (n as isize, 1), false) };
+        assert_eq!(got, want);
+        // Transposed destination and accumulation.
+        let mut t = vec![0.0f32; n * m];
+        unsafe { pb.gemm(m, Mat::rows(&a, k), t.as_mut_ptr(), (1, m as isize), false) };
+        unsafe { pb.gemm(m, Mat::rows(&a, k), t.as_mut_ptr(), (1, m as isize), true) };
+        for i in 0..m {
+            for j in 0..n {
+                assert_eq!(t[j * m + i], 2.0 * want[i * n + j]);
+            }
+        }
+    }
 
     #[test]
     fn amx_matches_f32_on_every_layout() {

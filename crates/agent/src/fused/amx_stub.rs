@@ -37,3 +37,18 @@ impl PackedA {
         unreachable!("no AMX off x86-64")
     }
 }
+
+#[derive(Default)]
+pub struct PackedB;
+
+impl PackedB {
+    pub fn gather(&mut self, _: &[f32], _: &[i32], _: &[i32]) {
+        unreachable!("no AMX off x86-64")
+    }
+
+    /// # Safety
+    /// Never called: [`available`] is false.
+    pub unsafe fn gemm(&self, _: usize, _: Mat, _: *mut f32, _: (isize, isize), _: bool) {
+        unreachable!("no AMX off x86-64")
+    }
+}

@@ -100,6 +100,40 @@ pub fn im2col(g: &Geom, x: &[f32], st: Strides, b0: usize, nb: usize, cols: &mut
     }
 }
 
+/// [`im2col`]'s matrix as offsets into its input: element `(r, j)` is
+/// `x[rows[r] + cols[j]]`. The bf16 path gathers straight from these (see
+/// [`crate::fused::amx::PackedB`]) instead of writing the columns.
+#[derive(Default)]
+pub struct ColIndex {
+    /// One offset per kernel tap `(c, ki, kj)`.
+    pub rows: Vec<i32>,
+    /// One offset per output position of images `b0..b0+nb`.
+    pub cols: Vec<i32>,
+}
+
+impl ColIndex {
+    /// The offsets of images `b0..b0+nb` of an input laid out as `st` says.
+    pub fn build(&mut self, g: &Geom, st: Strides, b0: usize, nb: usize) {
+        self.rows.clear();
+        for c in 0..g.c {
+            for ki in 0..g.k {
+                for kj in 0..g.k {
+                    self.rows.push((c * st.channel + ki * g.w + kj) as i32);
+                }
+            }
+        }
+        self.cols.clear();
+        for bi in b0..b0 + nb {
+            for oi in 0..g.oh {
+                for oj in 0..g.ow {
+                    self.cols
+                        .push((bi * st.image + (oi * g.w + oj) * g.s) as i32);
+                }
+            }
+        }
+    }
+}
+
 /// Adds column gradients (layout of [`im2col`]) back into images `b0..b0+nb` of `dx`.
 pub fn col2im(
     g: &Geom,

@@ -5,8 +5,8 @@
 //! the split depends only on the shapes, so results never depend on the
 //! number of threads. Every buffer is allocated once per batch size.
 
-use crate::fused::amx::PackedA;
-use crate::fused::conv::{bias_relu, col2im, im2col, Geom, Strides};
+use crate::fused::amx::{PackedA, PackedB};
+use crate::fused::conv::{bias_relu, col2im, im2col, ColIndex, Geom, Strides};
 use crate::fused::gemm::{gemm1, gemm2, gemm_ksplit, half, Mat, MatMut, Prec, Split};
 use crate::fused::layout::NetLayout;
 use crate::qnet::HIDDEN;
@@ -55,6 +55,93 @@ pub(crate) fn grow(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
     &mut v[..n]
 }
 
+/// One thread's scratch for a convolution's columns: f32 chunks (the f32
+/// path) or the gathered bf16 operand and its offsets (the bf16 path).
+#[derive(Default)]
+pub struct Scratch {
+    cols: Vec<f32>,
+    index: ColIndex,
+    packed: PackedB,
+}
+
+/// Gathers the bf16 column matrix of images `b0..b0+nb` of `x` (laid out as
+/// `st`) and writes `z[:, b0 * P..] = relu(W cols + bias)` for each `(W, bias)`
+/// of `sets` (rows of `z` `ld` apart).
+fn conv_forward_bf16(
+    g: &Geom,
+    x: &[f32],
+    st: Strides,
+    b0: usize,
+    nb: usize,
+    sets: &[(&[f32], &[f32], Shared)],
+    ld: usize,
+    s: &mut Scratch,
+) {
+    if nb == 0 {
+        return;
+    }
+    let p = g.p();
+    s.index.build(g, st, b0, nb);
+    let step = l2_chunk(g.ckk());
+    for (c0, cols) in s.index.cols.chunks(step).enumerate() {
+        let j0 = b0 * p + c0 * step;
+        s.packed.gather(x, &s.index.rows, cols);
+        for (w, _, z) in sets {
+            // SAFETY: each caller's half writes only its own images' columns of z.
+            let z = unsafe { z.get() };
+            let (w, dst) = (Mat::rows(w, g.ckk()), unsafe { z.as_mut_ptr().add(j0) });
+            unsafe { s.packed.gemm(g.o, w, dst, (ld as isize, 1), false) };
+        }
+    }
+    for (_, bias, z) in sets {
+        // SAFETY: as above.
+        bias_relu(unsafe { z.get() }, ld, bias, b0 * p, (b0 + nb) * p);
+    }
+}
+
+/// Columns (or depths) per gathered chunk: a packed bf16 operand of about
+/// 256 kB against `other` rows, so that it is still in L2 when multiplied.
+fn l2_chunk(other: usize) -> usize {
+    (128 * 1024 / other.max(1)).max(32) / 32 * 32
+}
+
+/// The weight gradient `dW = dz cols^T` (`[O, C*K*K]`) of a convolution of
+/// `x` (laid out as `st`) in bf16: each thread gathers the transposed columns
+/// of its half of the images (depth = output positions) and multiplies its
+/// half of `dz` (rows `bp` apart); the halves are added in a fixed order.
+#[allow(clippy::too_many_arguments)]
+fn conv_weight_grad_bf16(
+    g: &Geom,
+    x: &[f32],
+    st: Strides,
+    b: usize,
+    dz: &[f32],
+    gw: &mut [f32],
+    tmp: &mut [f32],
+    scratch: &mut [Scratch; 2],
+) {
+    let (p, ckk, bp) = (g.p(), g.ckk(), b * g.p());
+    let outs = [Shared::new(&mut gw[..g.o * ckk]), Shared::new(&mut tmp[..g.o * ckk])];
+    par_images(b, scratch, |h, b0, nb, s| {
+        // SAFETY: each half writes only its own output buffer.
+        let out = unsafe { outs[h].get() };
+        if nb == 0 {
+            out.fill(0.0);
+            return;
+        }
+        s.index.build(g, st, b0, nb);
+        let step = l2_chunk(ckk);
+        for (c0, depth) in s.index.cols.chunks(step).enumerate() {
+            s.packed.gather(x, depth, &s.index.rows);
+            let dz = Mat::rows(&dz[b0 * p + c0 * step..], bp);
+            unsafe { s.packed.gemm(g.o, dz, out.as_mut_ptr(), (ckk as isize, 1), c0 > 0) };
+        }
+    });
+    for (a, t) in gw[..g.o * ckk].iter_mut().zip(&tmp[..g.o * ckk]) {
+        *a += t;
+    }
+}
+
 /// Unrolls images `b0..b0+nb` of conv1's input `x` (`[B, C, H, W]`) a few at
 /// a time, so that their columns stay in L2, and calls `f(first image,
 /// columns per row, cols)` on each chunk.
@@ -83,7 +170,8 @@ fn conv1_chunks(
 pub struct Acts {
     /// ReLU outputs of the three convolutions, `[O, B, OH, OW]`.
     pub a: [Vec<f32>; 3],
-    /// Column matrices of conv2 and conv3 (`cols[0]` is unused: conv1 is recomputed).
+    /// Column matrices of conv2 and conv3, f32 path only (`cols[0]` is
+    /// unused: conv1's are recomputed; the bf16 path gathers them again).
     pub cols: [Vec<f32>; 3],
     /// Trunk output `[B, flat]`.
     pub flat: Vec<f32>,
@@ -105,7 +193,7 @@ pub struct Grads {
     tmp: Vec<f32>,
     dcols: Vec<f32>,
     part: [Vec<f32>; 2],
-    cols1: [Vec<f32>; 2],
+    scratch: [Scratch; 2],
 }
 
 /// conv1 of `x` (`[B, C, H, W]`) for one or two parameter sets at once: the
@@ -117,7 +205,7 @@ pub fn conv1_forward(
     x: &[f32],
     b: usize,
     outs: &mut [&mut Acts],
-    scratch: &mut [Vec<f32>; 2],
+    scratch: &mut [Scratch; 2],
 ) {
     let g = l.conv[0];
     let (p, ckk, bp) = (g.p(), g.ckk(), b * g.p());
@@ -127,6 +215,18 @@ pub fn conv1_forward(
         .collect();
     let wr = l.range(0);
     let br = l.range(1);
+    if l.prec == Prec::Bf16Amx {
+        let sets: Vec<_> = params
+            .iter()
+            .zip(&outs)
+            .map(|(pr, z)| (&pr[wr.clone()], &pr[br.clone()], *z))
+            .collect();
+        let st = Strides::nchw(&g);
+        par_images(b, scratch, |_, b0, nb, s| {
+            conv_forward_bf16(&g, x, st, b0, nb, &sets, bp, s)
+        });
+        return;
+    }
     let run = |b0: usize, nb: usize, cols: &mut Vec<f32>, split: Split| {
         conv1_chunks(&g, x, b0, nb, cols, |i, ld, cols| {
             for (pr, z) in params.iter().zip(&outs) {
@@ -151,9 +251,9 @@ pub fn conv1_forward(
         });
     };
     if b == 1 {
-        run(0, 1, &mut scratch[0], Split::Rows(half(g.o)));
+        run(0, 1, &mut scratch[0].cols, Split::Rows(half(g.o)));
     } else {
-        par_images(b, scratch, |_, b0, nb, cols| run(b0, nb, cols, Split::None));
+        par_images(b, scratch, |_, b0, nb, s| run(b0, nb, &mut s.cols, Split::None));
     }
 }
 
@@ -166,6 +266,7 @@ pub fn forward_rest(
     w1: Option<&PackedA>,
     b: usize,
     acts: &mut Acts,
+    scratch: &mut [Scratch; 2],
 ) {
     for li in 1..3 {
         let g = l.conv[li];
@@ -173,9 +274,16 @@ pub fn forward_rest(
         let (prev, rest) = acts.a.split_at_mut(li);
         let x = &prev[li - 1][..];
         let z = Shared::new(grow(&mut rest[0], g.o * bp));
-        let cols = Shared::new(grow(&mut acts.cols[li], ckk * bp));
         let w = &params[l.range(2 * li)];
         let bias = &params[l.range(2 * li + 1)];
+        if l.prec == Prec::Bf16Amx {
+            let st = Strides::cnhw(&g, b);
+            par_images(b, scratch, |_, b0, nb, s| {
+                conv_forward_bf16(&g, x, st, b0, nb, &[(w, bias, z)], bp, s)
+            });
+            continue;
+        }
+        let cols = Shared::new(grow(&mut acts.cols[li], ckk * bp));
         let run = |b0: usize, nb: usize, split: Split| {
             if nb == 0 {
                 return;
@@ -312,10 +420,10 @@ pub fn forward(
     x: &[f32],
     b: usize,
     acts: &mut Acts,
-    scratch: &mut [Vec<f32>; 2],
+    scratch: &mut [Scratch; 2],
 ) {
     conv1_forward(l, &[params], x, b, &mut [&mut *acts], scratch);
-    forward_rest(l, params, w1, b, acts);
+    forward_rest(l, params, w1, b, acts, scratch);
 }
 
 /// Backward of the forward that filled `acts` (input `x`), from `dq = dL/dQ`
@@ -393,7 +501,7 @@ pub fn backward(
     // SAFETY: distinct buffers; the halves write disjoint rows/columns.
     unsafe {
         gemm2(
-            Prec::F32,
+            l.prec,
             h2,
             l.flat,
             b,
@@ -407,7 +515,7 @@ pub fn backward(
     let dflat = grow(&mut gb.dflat, b * l.flat);
     unsafe {
         gemm2(
-            Prec::F32,
+            l.prec,
             b,
             l.flat,
             h2,
@@ -439,25 +547,31 @@ pub fn backward(
         let (p, ckk, bp) = (g.p(), g.ckk(), b * g.p());
         let (lo, hi) = gb.dz.split_at_mut(li);
         let dz = &hi[0][..g.o * bp];
-        let cols = &acts.cols[li][..ckk * bp];
         let kc = halves(b)[1].0 * p;
         let (gw, rest) = grad.split_at_mut(l.range(2 * li).end);
         let gw = &mut gw[l.range(2 * li)];
         let tmp = grow(&mut gb.tmp, g.o * ckk);
-        // SAFETY: distinct buffers.
-        unsafe {
-            gemm_ksplit(
-                Prec::F32,
-                g.o,
-                ckk,
-                bp,
-                kc,
-                gw,
-                tmp,
-                Mat::rows(dz, bp),
-                Mat::trans(cols, bp),
-            )
-        };
+        if l.prec == Prec::Bf16Amx {
+            let st = Strides::cnhw(&g, b);
+            let x = &acts.a[li - 1];
+            conv_weight_grad_bf16(&g, x, st, b, dz, gw, tmp, &mut gb.scratch);
+        } else {
+            let cols = &acts.cols[li][..ckk * bp];
+            // SAFETY: distinct buffers.
+            unsafe {
+                gemm_ksplit(
+                    l.prec,
+                    g.o,
+                    ckk,
+                    bp,
+                    kc,
+                    gw,
+                    tmp,
+                    Mat::rows(dz, bp),
+                    Mat::trans(cols, bp),
+                )
+            };
+        }
         let gbias = &mut rest[..g.o];
         for (o, gbv) in gbias.iter_mut().enumerate() {
             *gbv = dz[o * bp..(o + 1) * bp].iter().sum();
@@ -478,7 +592,7 @@ pub fn backward(
             let (dx, dcols) = unsafe { (dx.get(), dcols.get()) };
             unsafe {
                 gemm1(
-                    Prec::F32,
+                    l.prec,
                     ckk,
                     nb * p,
                     g.o,
@@ -510,8 +624,13 @@ pub fn backward(
     let (p, ckk, bp) = (g.p(), g.ckk(), b * g.p());
     let dz1 = &gb.dz[0][..g.o * bp];
     let oc = g.o * ckk;
-    {
-        let [c0, c1] = &mut gb.cols1;
+    if l.prec == Prec::Bf16Amx {
+        let tmp = grow(&mut gb.tmp, oc);
+        let gw = &mut grad[l.range(0)];
+        conv_weight_grad_bf16(&g, x, Strides::nchw(&g), b, dz1, gw, tmp, &mut gb.scratch);
+    } else {
+        let [c0, c1] = &mut gb.scratch;
+        let (c0, c1) = (&mut c0.cols, &mut c1.cols);
         let [q0, q1] = &mut gb.part;
         grow(q0, oc);
         grow(q1, oc);
@@ -525,7 +644,7 @@ pub fn backward(
                 // SAFETY: distinct buffers.
                 unsafe {
                     gemm1(
-                        Prec::F32,
+                        l.prec,
                         g.o,
                         ckk,
                         ld,
@@ -539,10 +658,10 @@ pub fn backward(
         };
         let [(b0, n0), (b1, n1)] = halves(b);
         rayon::join(|| run(b0, n0, c0, q0), || run(b1, n1, c1, q1));
-    }
-    let gw = &mut grad[l.range(0)];
-    for ((g, a), c) in gw.iter_mut().zip(&gb.part[0][..oc]).zip(&gb.part[1][..oc]) {
-        *g = a + c;
+        let gw = &mut grad[l.range(0)];
+        for ((g, a), c) in gw.iter_mut().zip(&gb.part[0][..oc]).zip(&gb.part[1][..oc]) {
+            *g = a + c;
+        }
     }
     for (o, gbv) in grad[l.range(1)].iter_mut().enumerate() {
         *gbv = dz1[o * bp..(o + 1) * bp].iter().sum();

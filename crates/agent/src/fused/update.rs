@@ -4,7 +4,9 @@ use crate::adam::Adam;
 use crate::fused::amx::PackedA;
 use crate::fused::gemm::Prec;
 use crate::fused::layout::NetLayout;
-use crate::fused::net::{backward, conv1_forward, forward, forward_rest, grow, Acts, Grads};
+use crate::fused::net::{
+    backward, conv1_forward, forward, forward_rest, grow, Acts, Grads, Scratch,
+};
 use crate::learner::{double_dqn_targets, UpdateStats};
 use crate::qnet::HIDDEN;
 use crate::replay::Batch;
@@ -27,7 +29,7 @@ struct Work {
     next_online: Acts,
     next_target: Acts,
     grads: Grads,
-    scratch: [Vec<f32>; 2],
+    scratch: [Scratch; 2],
     dq: Vec<f32>,
 }
 
@@ -36,7 +38,7 @@ struct Work {
 /// observation is too little work to repay bf16 packing.
 pub struct Actor {
     layout: NetLayout,
-    work: Mutex<(Acts, [Vec<f32>; 2])>,
+    work: Mutex<(Acts, [Scratch; 2])>,
 }
 
 impl Actor {
@@ -155,8 +157,8 @@ impl FusedLearner {
             &mut [&mut w.next_online, &mut w.next_target],
             &mut w.scratch,
         );
-        forward_rest(l, &self.online, p_on, b, &mut w.next_online);
-        forward_rest(l, &self.target, p_tg, b, &mut w.next_target);
+        forward_rest(l, &self.online, p_on, b, &mut w.next_online, &mut w.scratch);
+        forward_rest(l, &self.target, p_tg, b, &mut w.next_target, &mut w.scratch);
         let y = double_dqn_targets(
             &batch.rewards,
             &batch.terminated,
