@@ -3,7 +3,7 @@
 use crate::conv::ConvImpl;
 use crate::explore::{argmax, Exploration, QSource};
 use crate::fused::{Actor, NetLayout};
-use crate::io::{load_f32_tensors, save_f32_tensors, write_atomic};
+use crate::io::{load_f32_tensors, load_metadata, save_f32_tensors, write_atomic};
 use crate::learner::{Learner, Net, UpdateStats};
 use crate::qnet::{param_shapes, ObsShape, PARAM_NAMES};
 use crate::replay::{u8_to_unit, Batch, ReplayBuffer};
@@ -431,13 +431,13 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Loads a policy file written by [`Agent::save_weights`] (or a
-    /// checkpoint's `online.safetensors`). Its metadata must say it was made
-    /// for observations of `shape` and `n_actions` actions; a mismatch is an
-    /// error that names both.
-    pub fn load(path: &Path, shape: ObsShape, n_actions: usize) -> Result<Self, AgentError> {
-        let (_, meta) = load_f32_tensors(path)?;
-        let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "missing".into());
+    /// The observation shape and action count a policy file was made for,
+    /// from its metadata alone (the tensors are not read), so that `eval`
+    /// and `record` can fit the task to the file; the keys are the ones
+    /// [`Agent::save_weights`] writes.
+    pub fn file_shape(path: &Path) -> Result<(ObsShape, usize), AgentError> {
+        let meta = load_metadata(path)?;
+        let get = |k: &str| meta.get(k).map(String::as_str).unwrap_or("missing");
         if get("format") != POLICY_FORMAT {
             return Err(AgentError::Format(format!(
                 "{}: not a skyfollow D3QN policy (format {:?}, expected {POLICY_FORMAT:?})",
@@ -445,21 +445,38 @@ impl Policy {
                 get("format")
             )));
         }
-        let file = format!(
-            "{}x{}x{} with {} actions",
-            get("frames"),
-            get("height"),
-            get("width"),
-            get("n_actions")
-        );
-        let want = format!(
-            "{}x{}x{} with {} actions",
-            shape.frames, shape.height, shape.width, n_actions
-        );
-        if file != want {
+        let count = |k: &str| {
+            get(k).parse::<usize>().map_err(|_| {
+                AgentError::Format(format!(
+                    "{}: metadata `{k}` = {:?}, expected a count",
+                    path.display(),
+                    get(k)
+                ))
+            })
+        };
+        let shape = ObsShape {
+            frames: count("frames")?,
+            height: count("height")?,
+            width: count("width")?,
+        };
+        Ok((shape, count("n_actions")?))
+    }
+
+    /// Loads a policy file written by [`Agent::save_weights`] (or a
+    /// checkpoint's `online.safetensors`). Its metadata must say it was made
+    /// for observations of `shape` and `n_actions` actions; a mismatch is an
+    /// error that names both.
+    pub fn load(path: &Path, shape: ObsShape, n_actions: usize) -> Result<Self, AgentError> {
+        let (file_shape, file_actions) = Self::file_shape(path)?;
+        let show = |s: ObsShape, n: usize| {
+            format!("{}x{}x{} with {n} actions", s.frames, s.height, s.width)
+        };
+        if (file_shape, file_actions) != (shape, n_actions) {
             return Err(AgentError::Format(format!(
-                "{}: policy was trained on observations {file}, but this task has {want}",
-                path.display()
+                "{}: policy was trained on observations {}, but this task has {}",
+                path.display(),
+                show(file_shape, file_actions),
+                show(shape, n_actions)
             )));
         }
         let layout = NetLayout::new(shape, n_actions)?;

@@ -131,6 +131,33 @@ pub fn deterministic_header(mut bytes: Vec<u8>) -> Vec<u8> {
     bytes
 }
 
+/// Reads only the metadata of a safetensors file (its header, not the tensors).
+pub fn load_metadata(path: &Path) -> Result<std::collections::HashMap<String, String>, AgentError> {
+    use std::io::Read;
+    let bad =
+        |e: String| AgentError::Format(format!("{}: not a safetensors file: {e}", path.display()));
+    let mut f = std::fs::File::open(path).map_err(|e| AgentError::io(path, e))?;
+    let mut len = [0u8; 8];
+    f.read_exact(&mut len).map_err(|e| bad(e.to_string()))?;
+    let n = u64::from_le_bytes(len);
+    // safetensors caps its header at 100 MB; refuse anything larger before allocating.
+    if n > 100_000_000 {
+        return Err(bad(format!("header of {n} bytes")));
+    }
+    let mut text = Vec::new();
+    f.take(n)
+        .read_to_end(&mut text)
+        .map_err(|e| AgentError::io(path, e))?;
+    // The header is JSON: `{"__metadata__": {key: value}, tensor: {...}, ...}`.
+    #[derive(serde::Deserialize)]
+    struct Header {
+        #[serde(rename = "__metadata__", default)]
+        metadata: std::collections::HashMap<String, String>,
+    }
+    let h: Header = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
+    Ok(h.metadata)
+}
+
 /// Reads every f32 tensor and the metadata of a safetensors file.
 pub fn load_f32_tensors(
     path: &Path,

@@ -50,23 +50,9 @@ pub fn policy_obs_shape(spec: &str) -> anyhow::Result<Option<ObsShape>> {
         return Ok(None);
     }
     let path = Path::new(spec);
-    let (_, meta) = skyfollow_agent::io::load_f32_tensors(path)
+    let (shape, _) = skyfollow_agent::Policy::file_shape(path)
         .with_context(|| format!("cannot load policy {}", path.display()))?;
-    let get = |k: &str| -> anyhow::Result<usize> {
-        let v = meta.get(k).ok_or_else(|| {
-            anyhow::anyhow!(
-                "{}: metadata has no `{k}`: not a skyfollow policy file",
-                path.display()
-            )
-        })?;
-        v.parse()
-            .with_context(|| format!("{}: metadata `{k}` = {v:?} is not a count", path.display()))
-    };
-    Ok(Some(ObsShape {
-        frames: get("frames")?,
-        height: get("height")?,
-        width: get("width")?,
-    }))
+    Ok(Some(shape))
 }
 
 /// Makes `cfg` render and encode observations of `shape` (the camera at the

@@ -334,7 +334,9 @@ unsafe fn pack_b_gather(x: *const f32, depth: &[i32], col: &[i32], out: &mut [u1
             return _mm512_setzero_si512();
         }
         let v = _mm512_mask_i32gather_ps::<4>(zero, m, idx, x.offset(depth[p] as isize));
-        _mm512_cvtepu16_epi32(std::mem::transmute::<__m256bh, __m256i>(_mm512_cvtneps_pbh(v)))
+        _mm512_cvtepu16_epi32(std::mem::transmute::<__m256bh, __m256i>(
+            _mm512_cvtneps_pbh(v),
+        ))
     };
     for jc in 0..n.div_ceil(16) {
         let (nj, t) = (jc / 2, jc % 2);
@@ -344,7 +346,8 @@ unsafe fn pack_b_gather(x: *const f32, depth: &[i32], col: &[i32], out: &mut [u1
             let tile = o.add((nj * kt + ki) * 1024 + t * 512);
             for kr in 0..16 {
                 let p = ki * 32 + 2 * kr;
-                let v = _mm512_or_si512(row(p, idx, m), _mm512_slli_epi32::<16>(row(p + 1, idx, m)));
+                let v =
+                    _mm512_or_si512(row(p, idx, m), _mm512_slli_epi32::<16>(row(p + 1, idx, m)));
                 _mm512_storeu_si512(tile.add(kr * 32) as *mut __m512i, v);
             }
         }
@@ -502,11 +505,29 @@ mod tests {
             .map(|i| x[(depth[i / n] + col[i % n]) as usize])
             .collect();
         let mut want = vec![0.0f32; m * n];
-        unsafe { gemm(m, n, k, MatMut::rows(&mut want, n), false, Mat::rows(&a, k), Mat::rows(&g, n)) };
+        unsafe {
+            gemm(
+                m,
+                n,
+                k,
+                MatMut::rows(&mut want, n),
+                false,
+                Mat::rows(&a, k),
+                Mat::rows(&g, n),
+            )
+        };
         let mut pb = PackedB::default();
         pb.gather(&x, &depth, &col);
         let mut got = vec![1.0f32; m * n];
-        unsafe { pb.gemm(m, Mat::rows(&a, k), got.as_mut_ptr(), (n as isize, 1), false) };
+        unsafe {
+            pb.gemm(
+                m,
+                Mat::rows(&a, k),
+                got.as_mut_ptr(),
+                (n as isize, 1),
+                false,
+            )
+        };
         assert_eq!(got, want);
         // Transposed destination and accumulation.
         let mut t = vec![0.0f32; n * m];

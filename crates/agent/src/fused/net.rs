@@ -121,7 +121,10 @@ fn conv_weight_grad_bf16(
     scratch: &mut [Scratch; 2],
 ) {
     let (p, ckk, bp) = (g.p(), g.ckk(), b * g.p());
-    let outs = [Shared::new(&mut gw[..g.o * ckk]), Shared::new(&mut tmp[..g.o * ckk])];
+    let outs = [
+        Shared::new(&mut gw[..g.o * ckk]),
+        Shared::new(&mut tmp[..g.o * ckk]),
+    ];
     par_images(b, scratch, |h, b0, nb, s| {
         // SAFETY: each half writes only its own output buffer.
         let out = unsafe { outs[h].get() };
@@ -134,7 +137,10 @@ fn conv_weight_grad_bf16(
         for (c0, depth) in s.index.cols.chunks(step).enumerate() {
             s.packed.gather(x, depth, &s.index.rows);
             let dz = Mat::rows(&dz[b0 * p + c0 * step..], bp);
-            unsafe { s.packed.gemm(g.o, dz, out.as_mut_ptr(), (ckk as isize, 1), c0 > 0) };
+            unsafe {
+                s.packed
+                    .gemm(g.o, dz, out.as_mut_ptr(), (ckk as isize, 1), c0 > 0)
+            };
         }
     });
     for (a, t) in gw[..g.o * ckk].iter_mut().zip(&tmp[..g.o * ckk]) {
@@ -253,7 +259,9 @@ pub fn conv1_forward(
     if b == 1 {
         run(0, 1, &mut scratch[0].cols, Split::Rows(half(g.o)));
     } else {
-        par_images(b, scratch, |_, b0, nb, s| run(b0, nb, &mut s.cols, Split::None));
+        par_images(b, scratch, |_, b0, nb, s| {
+            run(b0, nb, &mut s.cols, Split::None)
+        });
     }
 }
 
@@ -386,6 +394,19 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
         s += x * y;
     }
     s
+}
+
+/// `x.iter().sum()` in eight lanes (vectorised; a fixed order, so deterministic).
+fn sum(x: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let c = x.chunks_exact(8);
+    let r = c.remainder().iter().sum::<f32>();
+    for v in c {
+        for i in 0..8 {
+            acc[i] += v[i];
+        }
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + r
 }
 
 /// The value and advantage outputs and `Q = V + A - mean(A)`.
@@ -574,7 +595,7 @@ pub fn backward(
         }
         let gbias = &mut rest[..g.o];
         for (o, gbv) in gbias.iter_mut().enumerate() {
-            *gbv = dz[o * bp..(o + 1) * bp].iter().sum();
+            *gbv = sum(&dz[o * bp..(o + 1) * bp]);
         }
         // dcols = W^T dz (into a scratch the size of cols), col2im into the
         // previous layer's output gradient, masked by its ReLU.
@@ -610,9 +631,8 @@ pub fn backward(
             for c in 0..g.c {
                 let r = c * st.channel + b0 * pp..c * st.channel + (b0 + nb) * pp;
                 for (d, a) in dx[r.clone()].iter_mut().zip(&aprev[r]) {
-                    if *a <= 0.0 {
-                        *d = 0.0;
-                    }
+                    // A select, not a branch: the ReLU pattern is random.
+                    *d = if *a > 0.0 { *d } else { 0.0 };
                 }
             }
         };
@@ -664,6 +684,6 @@ pub fn backward(
         }
     }
     for (o, gbv) in grad[l.range(1)].iter_mut().enumerate() {
-        *gbv = dz1[o * bp..(o + 1) * bp].iter().sum();
+        *gbv = sum(&dz1[o * bp..(o + 1) * bp]);
     }
 }

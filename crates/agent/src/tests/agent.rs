@@ -167,6 +167,17 @@ fn policy_file_round_trips_and_checks_its_shape() {
     );
     let err = Policy::load(&path, SMALL, 8).err().unwrap().to_string();
     assert!(err.contains("8 actions"), "{err}");
+    // The header alone says what the file fits; other safetensors files are named as such.
+    assert_eq!(Policy::file_shape(&path).unwrap(), (SMALL, 4));
+    let other_file = path.with_file_name("not-a-policy.safetensors");
+    let one = vec![("x".to_string(), vec![1], vec![0.5f32])];
+    let meta = [("format".to_string(), "other".to_string())].into();
+    crate::io::save_f32_tensors(&other_file, &one, meta).unwrap();
+    let err = Policy::file_shape(&other_file).err().unwrap().to_string();
+    assert!(err.contains("not a skyfollow D3QN policy"), "{err}");
+    std::fs::write(&other_file, b"junk").unwrap();
+    let err = Policy::file_shape(&other_file).err().unwrap().to_string();
+    assert!(err.contains("not a safetensors file"), "{err}");
 }
 
 #[test]
