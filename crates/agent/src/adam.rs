@@ -81,7 +81,8 @@ impl Adam {
     /// norm sums in fixed lanes: the result never depends on the thread count.
     pub fn step_flat(&mut self, p: &mut [f32], g: &[f32], max_norm: f64) -> f64 {
         let h = p.len() / 2;
-        let (a, b) = rayon::join(|| sum_squares(&g[..h]), || sum_squares(&g[h..]));
+        let sq = |g: &[f32]| crate::simd::wide(|| sum_squares(g));
+        let (a, b) = rayon::join(|| sq(&g[..h]), || sq(&g[h..]));
         let norm = (a + b).sqrt();
         let k = self.coefficients(norm, max_norm);
         let (m, v) = (&mut self.m[0], &mut self.v[0]);
@@ -89,8 +90,8 @@ impl Adam {
         let (m0, m1) = m.split_at_mut(h);
         let (v0, v1) = v.split_at_mut(h);
         rayon::join(
-            || k.update(p0, &g[..h], m0, v0),
-            || k.update(p1, &g[h..], m1, v1),
+            || crate::simd::wide(|| k.update(p0, &g[..h], m0, v0)),
+            || crate::simd::wide(|| k.update(p1, &g[h..], m1, v1)),
         );
         norm
     }
@@ -257,6 +258,7 @@ impl Adam {
 }
 
 /// `sum x^2` in f64 over sixteen fixed lanes (vectorisable, deterministic).
+#[inline]
 fn sum_squares(g: &[f32]) -> f64 {
     let mut acc = [0.0f64; 16];
     let c = g.chunks_exact(16);
@@ -282,6 +284,7 @@ struct Coeffs {
 
 impl Coeffs {
     /// One fused pass: clip, both moments, parameter step (PyTorch's formula).
+    #[inline]
     fn update(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
         let k = *self;
         for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {

@@ -16,6 +16,7 @@ pub mod io;
 pub mod learner;
 pub mod qnet;
 pub mod replay;
+pub mod simd;
 
 pub use agent::{Agent, Policy};
 pub use config::{AgentConfig, ConvChoice, ExplorationConfig, Precision, TargetUpdate};

@@ -231,8 +231,17 @@ impl PackedA {
         if self.data.len() < n {
             self.data.resize(n, 0);
         }
-        // SAFETY: AVX512-BF16 is present (checked by `available`).
-        unsafe { pack_a(Mat::rows(w, k), m, k, &mut self.data) };
+        // Two halves of whole 32-row blocks, one per thread.
+        let kt = k.div_ceil(32);
+        let mh = m.div_ceil(32) / 2 * 32;
+        let (d0, d1) = self.data.split_at_mut(mh / 32 * kt * 1024);
+        let (a0, a1) = (Mat::rows(w, k), Mat::rows(&w[mh * k..], k));
+        // SAFETY: AVX512-BF16 is present (checked by `available`); the halves
+        // read disjoint rows and write disjoint blocks.
+        rayon::join(
+            || unsafe { pack_a(a0, mh, k, d0) },
+            || unsafe { pack_a(a1, m - mh, k, d1) },
+        );
         (self.m, self.k) = (m, k);
     }
 
@@ -408,13 +417,33 @@ unsafe fn kernel(
     asm!("ldtilecfg [{0}]", in(reg) TILE_CONFIG.0.as_ptr(), options(nostack));
     for mi in 0..mb {
         for nj in 0..nb {
-            asm!(
-                "tilezero tmm0",
-                "tilezero tmm1",
-                "tilezero tmm2",
-                "tilezero tmm3",
-                options(nostack)
-            );
+            // A whole 32x32 block of a row-major destination: the tiles load
+            // (to accumulate) and store straight from and to it.
+            let full = cs == 1 && m - mi * 32 >= 32 && n - nj * 32 >= 32;
+            let d0 = dst.offset((mi * 32) as isize * rs + (nj * 32) as isize * cs);
+            let ds = rs as usize * 4;
+            if full && acc {
+                asm!(
+                    "tileloadd tmm0, [{d0} + {s}*1]",
+                    "tileloadd tmm1, [{d1} + {s}*1]",
+                    "tileloadd tmm2, [{d2} + {s}*1]",
+                    "tileloadd tmm3, [{d3} + {s}*1]",
+                    d0 = in(reg) d0,
+                    d1 = in(reg) d0.add(16),
+                    d2 = in(reg) d0.offset(16 * rs),
+                    d3 = in(reg) d0.offset(16 * rs + 16),
+                    s = in(reg) ds,
+                    options(nostack)
+                );
+            } else {
+                asm!(
+                    "tilezero tmm0",
+                    "tilezero tmm1",
+                    "tilezero tmm2",
+                    "tilezero tmm3",
+                    options(nostack)
+                );
+            }
             for ki in 0..kt {
                 let ap = pa.as_ptr().add((mi * kt + ki) * 1024);
                 let bp = pb.as_ptr().add((nj * kt + ki) * 1024);
@@ -434,6 +463,21 @@ unsafe fn kernel(
                     s = in(reg) 64usize,
                     options(nostack)
                 );
+            }
+            if full {
+                asm!(
+                    "tilestored [{d0} + {s}*1], tmm0",
+                    "tilestored [{d1} + {s}*1], tmm1",
+                    "tilestored [{d2} + {s}*1], tmm2",
+                    "tilestored [{d3} + {s}*1], tmm3",
+                    d0 = in(reg) d0,
+                    d1 = in(reg) d0.add(16),
+                    d2 = in(reg) d0.offset(16 * rs),
+                    d3 = in(reg) d0.offset(16 * rs + 16),
+                    s = in(reg) ds,
+                    options(nostack)
+                );
+                continue;
             }
             let cp = c.0.as_mut_ptr();
             asm!(
