@@ -398,6 +398,9 @@ unsafe fn run(
     })
 }
 
+/// k-steps (2 kB blocks) to prefetch ahead in [`kernel`].
+const PREFETCH: usize = 4;
+
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f")]
 unsafe fn kernel(
@@ -447,6 +450,14 @@ unsafe fn kernel(
             for ki in 0..kt {
                 let ap = pa.as_ptr().add((mi * kt + ki) * 1024);
                 let bp = pb.as_ptr().add((nj * kt + ki) * 1024);
+                // The left operand of a narrow product (one column block: the
+                // hidden layers' weights) streams from memory; fetch it ahead.
+                if nb == 1 {
+                    let ahead = ap.wrapping_add(PREFETCH * 1024) as *const i8;
+                    for line in 0..32 {
+                        _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(line * 64));
+                    }
+                }
                 asm!(
                     "tileloadd tmm4, [{a} + {s}*1]",
                     "tileloadd tmm5, [{a2} + {s}*1]",
