@@ -46,10 +46,11 @@ pub struct AgentConfig {
     /// Which implementation runs the network. Default `auto` (the fused CPU
     /// learner on CPU, candle's graph on CUDA).
     pub conv: ConvChoice,
-    /// Arithmetic of the fused learner's forward products: `f32`, or `bf16`
-    /// (operands rounded to bf16 on AMX tiles, f32 accumulation; the backward,
-    /// Adam and the master weights stay f32; f32 on a CPU without AMX-BF16).
-    /// Default `f32` (see docs/status.md for why).
+    /// Arithmetic of the fused learner's products: `f32`, or `bf16`
+    /// (forward and backward operands rounded to bf16 on AMX tiles, f32
+    /// accumulation; Adam and the master weights stay f32; f32 on a CPU
+    /// without AMX-BF16). Default `f32`: exact, and the same numbers on every
+    /// CPU (docs/status.md has bf16's speed and its learning runs).
     pub precision: Precision,
 }
 
@@ -116,8 +117,9 @@ pub enum ConvChoice {
 pub enum Precision {
     /// f32 throughout (exact path).
     F32,
-    /// The forward's products with bf16 operands on AMX tiles, f32
-    /// accumulation; backward, Adam and master weights in f32.
+    /// The network's products (forward and backward) with bf16 operands on
+    /// AMX tiles and f32 accumulation; element-wise work, Adam and the master
+    /// weights stay f32. About 2x the f32 update where the CPU has AMX-BF16.
     Bf16,
 }
 

@@ -45,8 +45,14 @@ mod tests {
 
     #[test]
     fn wide_loops_give_the_same_bits() {
-        let x: Vec<f32> = (0..1003).map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0).collect();
-        let f = |x: &[f32]| -> Vec<f32> { x.iter().map(|v| (v * v + 1.0).sqrt() / (v.abs() + 0.5)).collect() };
+        let x: Vec<f32> = (0..1003)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
+            .collect();
+        let f = |x: &[f32]| -> Vec<f32> {
+            x.iter()
+                .map(|v| (v * v + 1.0).sqrt() / (v.abs() + 0.5))
+                .collect()
+        };
         assert_eq!(wide(|| f(&x)), f(&x));
     }
 }

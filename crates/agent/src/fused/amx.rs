@@ -1,4 +1,4 @@
-//! bf16 products on Intel AMX tiles, f32 accumulation (the forward's
+//! bf16 products on Intel AMX tiles, f32 accumulation (the network's
 //! products under `agent.precision = "bf16"`).
 //!
 //! Both operands are rounded to bf16 (round to nearest even) while they are

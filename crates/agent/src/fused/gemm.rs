@@ -77,8 +77,8 @@ pub enum Prec {
     /// f32 throughout (the `gemm` crate, AVX-512 where the CPU has it).
     #[default]
     F32,
-    /// Operands rounded to bf16, f32 accumulation, on AMX tiles (the
-    /// network's forward products; its backward always asks for f32).
+    /// Operands rounded to bf16, f32 accumulation, on AMX tiles (every
+    /// product of the network under `agent.precision = "bf16"`).
     Bf16Amx,
 }
 

@@ -449,11 +449,14 @@ pub fn forward(
 
 /// Backward of the forward that filled `acts` (input `x`), from `dq = dL/dQ`
 /// (`[B, A]`) to the gradient of every parameter, written into `grad` (flat
-/// layout, overwritten). conv1's input gradient is not computed. The
-/// backward's products are always f32: a gradient is a sum of many terms
-/// that nearly cancel, and bf16 operands make its error relative to the terms
-/// rather than to the sum (5-13% of the gradient at init, and the quickstart
-/// learned worse); the forward, whose sums do not cancel so, may run in bf16.
+/// layout, overwritten). conv1's input gradient is not computed. Its
+/// products take the layout's arithmetic like the forward's: under bf16 the
+/// weight gradients gather their transposed columns from the kept
+/// activations (and conv1's from `x`) instead of keeping f32 columns. A
+/// gradient is a sum of many terms that nearly cancel, so bf16 operands move
+/// it by several percent (the forward's rounding alone does as much at init:
+/// see `bf16_gradients_stay_close_to_f32_and_its_loss_falls`); the
+/// element-wise parts (head, masks, biases) stay f32.
 #[allow(clippy::too_many_arguments)]
 pub fn backward(
     l: &NetLayout,
