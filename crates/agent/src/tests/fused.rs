@@ -277,3 +277,48 @@ fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
     }
     assert_loss_halves(&mut b, &batch, 30, "bf16");
 }
+
+#[test]
+fn bf16_gradients_follow_f32_at_84x84_and_batch_1() {
+    if !crate::fused::amx::available() {
+        eprintln!("no AMX-BF16 here: skipped");
+        return;
+    }
+    // The full-size network (conv1 chunks, every tile edge) and a batch of
+    // one (one thread's half of the images is empty).
+    let big = ObsShape {
+        frames: 4,
+        height: 84,
+        width: 84,
+    };
+    for (shape, n) in [(big, 4), (super::SMALL, 1)] {
+        let f32_cfg = AgentConfig::default();
+        let bf_cfg = AgentConfig {
+            precision: crate::Precision::Bf16,
+            ..f32_cfg.clone()
+        };
+        let mut a = learner_for(&f32_cfg, shape, 8, ConvImpl::Fused, 9);
+        let mut b = learner_for(&bf_cfg, shape, 8, ConvImpl::Fused, 9);
+        let batch = batch_for(shape, 8, n, &mut ChaCha8Rng::seed_from_u64(2), 3, 4);
+        let hp = a.update_params();
+        let (la, qa, _) = a.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
+        let (lb, qb, _) = b.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
+        assert!(
+            (la - lb).abs() <= 2e-2 * la.abs(),
+            "{shape:?}: loss {la} vs {lb}"
+        );
+        assert!(rel(&qb, &qa) < 1e-2, "{shape:?}: Q(s, a)");
+        let (ga, gb) = (
+            a.fused().unwrap().grad_vectors(),
+            b.fused().unwrap().grad_vectors(),
+        );
+        for (i, (x, y)) in gb.iter().zip(&ga).enumerate() {
+            let r = rel(x, y);
+            assert!(
+                r < 0.2,
+                "{shape:?} batch {n}: {} bf16 vs f32 relative error {r}",
+                crate::qnet::PARAM_NAMES[i]
+            );
+        }
+    }
+}
