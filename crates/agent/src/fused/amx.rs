@@ -231,9 +231,14 @@ impl PackedA {
         if self.data.len() < n {
             self.data.resize(n, 0);
         }
-        // Two halves of whole 32-row blocks, one per thread.
+        // Two halves of whole 32-row blocks, one per thread (a large matrix:
+        // the hidden layers' weights; a convolution's kernel packs on one).
         let kt = k.div_ceil(32);
-        let mh = m.div_ceil(32) / 2 * 32;
+        let mh = if m * k >= 1 << 20 {
+            m.div_ceil(32) / 2 * 32
+        } else {
+            0
+        };
         let (d0, d1) = self.data.split_at_mut(mh / 32 * kt * 1024);
         let (a0, a1) = (Mat::rows(w, k), Mat::rows(&w[mh * k..], k));
         // SAFETY: AVX512-BF16 is present (checked by `available`); the halves
@@ -310,6 +315,24 @@ impl PackedB {
         // SAFETY: AVX512-BF16 is present; every offset pair is inside `x` (checked).
         unsafe { pack_b_gather(x.as_ptr(), depth, col, &mut self.data) };
         (self.k, self.n) = (k, n);
+    }
+
+    /// `dst (+)= a * G` for a prepacked `a` (its depth `k` as gathered).
+    ///
+    /// # Safety
+    /// As [`gemm`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
+    pub unsafe fn gemm_packed(&self, a: &PackedA, dst: *mut f32, ds: (isize, isize), acc: bool) {
+        assert_eq!(a.k, self.k, "depths of the packed operands");
+        kernel(
+            a.m,
+            self.n,
+            self.k.div_ceil(32),
+            dst,
+            ds,
+            acc,
+            &a.data,
+            &self.data,
+        );
     }
 
     /// `dst (+)= a * G` for `a` of `m x k` (`k` as gathered).

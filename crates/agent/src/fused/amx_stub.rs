@@ -51,4 +51,10 @@ impl PackedB {
     pub unsafe fn gemm(&self, _: usize, _: Mat, _: *mut f32, _: (isize, isize), _: bool) {
         unreachable!("no AMX off x86-64")
     }
+
+    /// # Safety
+    /// Never called: [`available`] is false.
+    pub unsafe fn gemm_packed(&self, _: &PackedA, _: *mut f32, _: (isize, isize), _: bool) {
+        unreachable!("no AMX off x86-64")
+    }
 }

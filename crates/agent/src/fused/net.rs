@@ -62,6 +62,8 @@ pub struct Scratch {
     cols: Vec<f32>,
     index: ColIndex,
     packed: PackedB,
+    /// The kernels of the (up to two) parameter sets, packed once per call.
+    kernels: [PackedA; 2],
 }
 
 /// Gathers the bf16 column matrix of images `b0..b0+nb` of `x` (laid out as
@@ -81,16 +83,19 @@ fn conv_forward_bf16(
         return;
     }
     let p = g.p();
+    assert!(sets.len() <= s.kernels.len(), "at most two parameter sets");
     s.index.build(g, st, b0, nb);
+    for ((w, _, _), k) in sets.iter().zip(&mut s.kernels) {
+        k.pack(w, g.o, g.ckk());
+    }
     let step = l2_chunk(g.ckk());
     for (c0, cols) in s.index.cols.chunks(step).enumerate() {
         let j0 = b0 * p + c0 * step;
         s.packed.gather(x, &s.index.rows, cols);
-        for (w, _, z) in sets {
+        for ((_, _, z), k) in sets.iter().zip(&s.kernels) {
             // SAFETY: each caller's half writes only its own images' columns of z.
-            let z = unsafe { z.get() };
-            let (w, dst) = (Mat::rows(w, g.ckk()), unsafe { z.as_mut_ptr().add(j0) });
-            unsafe { s.packed.gemm(g.o, w, dst, (ld as isize, 1), false) };
+            let dst = unsafe { z.get().as_mut_ptr().add(j0) };
+            unsafe { s.packed.gemm_packed(k, dst, (ld as isize, 1), false) };
         }
     }
     for (_, bias, z) in sets {
