@@ -11,7 +11,7 @@ for t in 1 2; do
   while [ "$r" -le "$rounds" ]; do
     echo "round $r threads $t load $(cut -d' ' -f1 /proc/loadavg)"
     "$py" bench/pytorch_d3qn.py --json --threads "$t" 2>/dev/null
-    "$sky" bench train --json --threads "$t"
+    "$sky" bench train --json --threads "$t" --precision f32
     "$sky" bench train --json --threads "$t" --precision bf16
     r=$((r + 1))
   done

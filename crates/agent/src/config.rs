@@ -46,11 +46,13 @@ pub struct AgentConfig {
     /// Which implementation runs the network. Default `auto` (the fused CPU
     /// learner on CPU, candle's graph on CUDA).
     pub conv: ConvChoice,
-    /// Arithmetic of the fused learner's products: `f32`, or `bf16`
-    /// (forward and backward operands rounded to bf16 on AMX tiles, f32
-    /// accumulation; Adam and the master weights stay f32; f32 on a CPU
-    /// without AMX-BF16). Default `f32`: exact, and the same numbers on every
-    /// CPU (docs/status.md has bf16's speed and its learning runs).
+    /// Arithmetic of the fused learner's products: `bf16` (default: forward
+    /// and backward operands rounded to bf16 on AMX tiles, f32 accumulation;
+    /// Adam and the master weights stay f32; about 2x the f32 update, with
+    /// the same learning results over 13 quickstart seeds, docs/status.md;
+    /// plain f32 on a CPU without AMX-BF16), or `f32` (the exact path, the
+    /// one the tests hold to candle). Same seed, same numbers on one machine
+    /// either way.
     pub precision: Precision,
 }
 
@@ -72,7 +74,7 @@ impl Default for AgentConfig {
             exploration: ExplorationConfig::default(),
             save_replay: false,
             conv: ConvChoice::Auto,
-            precision: Precision::F32,
+            precision: Precision::Bf16,
         }
     }
 }

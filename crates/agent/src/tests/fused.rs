@@ -9,6 +9,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 /// `||a - b|| / ||b||` (0 when both are 0).
+/// The exact path (the default is bf16, which falls back to f32 only
+/// without AMX): every comparison with candle runs in f32.
+static EXACT: std::sync::LazyLock<AgentConfig> = std::sync::LazyLock::new(|| AgentConfig {
+    precision: crate::Precision::F32,
+    ..AgentConfig::default()
+});
+
 fn rel(a: &[f32], b: &[f32]) -> f64 {
     assert_eq!(a.len(), b.len());
     let d: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum();
@@ -57,7 +64,7 @@ fn candle_grads(l: &Learner, b: &Batch) -> (f32, Vec<f32>, Vec<f32>, Vec<Vec<f32
 /// Loss, `Q(s, a)`, targets and all fourteen parameter gradients of the
 /// fused learner agree with candle's to 1e-4 on a fixed batch.
 fn check_gradients(shape: ObsShape, n_actions: usize, b: usize, seed: u64) {
-    let cfg = AgentConfig::default();
+    let cfg = EXACT.clone();
     let c = learner_for(&cfg, shape, n_actions, ConvImpl::Candle, seed);
     let mut f = learner_for(&cfg, shape, n_actions, ConvImpl::Fused, seed);
     assert_eq!(
@@ -132,7 +139,7 @@ fn fused_updates_track_candle_updates() {
     let shape = super::SMALL;
     let cfg = AgentConfig {
         learning_rate: 1e-3,
-        ..AgentConfig::default()
+        ..EXACT.clone()
     };
     let mut c = learner_for(&cfg, shape, 4, ConvImpl::Candle, 9);
     let mut f = learner_for(&cfg, shape, 4, ConvImpl::Fused, 9);
@@ -246,7 +253,7 @@ fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
     };
     let f32_cfg = AgentConfig {
         learning_rate: 1e-3,
-        ..AgentConfig::default()
+        ..EXACT.clone()
     };
     let bf_cfg = AgentConfig {
         precision: crate::Precision::Bf16,
@@ -292,7 +299,7 @@ fn bf16_gradients_follow_f32_at_84x84_and_batch_1() {
         width: 84,
     };
     for (shape, n) in [(big, 4), (super::SMALL, 1)] {
-        let f32_cfg = AgentConfig::default();
+        let f32_cfg = EXACT.clone();
         let bf_cfg = AgentConfig {
             precision: crate::Precision::Bf16,
             ..f32_cfg.clone()

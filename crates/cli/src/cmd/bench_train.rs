@@ -26,7 +26,7 @@ pub struct TrainArgs {
     #[arg(long, default_value = "auto", value_parser = parse_conv)]
     conv: skyfollow_agent::ConvChoice,
     /// Arithmetic of the fused learner's products: f32 or bf16 (AMX).
-    #[arg(long, default_value = "f32", value_parser = parse_precision)]
+    #[arg(long, default_value = "bf16", value_parser = parse_precision)]
     precision: skyfollow_agent::Precision,
     /// Print one JSON object (otherwise a short summary).
     #[arg(long)]
