@@ -49,7 +49,7 @@ pub struct AgentConfig {
     /// Arithmetic of the fused learner's products: `bf16` (default: forward
     /// and backward operands rounded to bf16 on AMX tiles, f32 accumulation;
     /// Adam and the master weights stay f32; about 2x the f32 update, with
-    /// the same learning results over 13 quickstart seeds, docs/status.md;
+    /// the same learning results over 16 quickstart seeds, docs/status.md;
     /// plain f32 on a CPU without AMX-BF16), or `f32` (the exact path, the
     /// one the tests hold to candle). Same seed, same numbers on one machine
     /// either way.
