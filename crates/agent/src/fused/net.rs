@@ -69,6 +69,7 @@ pub struct Scratch {
 /// Gathers the bf16 column matrix of images `b0..b0+nb` of `x` (laid out as
 /// `st`) and writes `z[:, b0 * P..] = relu(W cols + bias)` for each `(W, bias)`
 /// of `sets` (rows of `z` `ld` apart).
+#[allow(clippy::too_many_arguments)]
 fn conv_forward_bf16(
     g: &Geom,
     x: &[f32],
