@@ -136,6 +136,15 @@ impl FusedLearner {
         if let Some(a) = batch.actions.iter().find(|a| **a as usize >= n) {
             return Err(AgentError::Shape(format!("action {a}: expected < {n}")));
         }
+        // The bf16 path gathers with 32-bit offsets into one batch tensor.
+        let per_sample = l.conv.iter().map(|g| g.c * g.plane()).max().unwrap_or(0);
+        if l.prec == Prec::Bf16Amx && b.saturating_mul(per_sample) > i32::MAX as usize {
+            return Err(AgentError::Shape(format!(
+                "batch of {b}: the bf16 learner takes at most {} at this observation size \
+                 (or set agent.precision = \"f32\")",
+                i32::MAX as usize / per_sample
+            )));
+        }
         let w = &mut self.work;
         let bf16 = l.prec == Prec::Bf16Amx;
         if bf16 {
