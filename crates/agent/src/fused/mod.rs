@@ -3,8 +3,10 @@
 //! buffers, without candle's graph.
 //!
 //! - [`gemm`]: the one matrix-multiply seam, split in two fixed halves;
-//! - [`amx`]: its bf16 products on AMX tiles (`agent.precision = "bf16"`);
-//! - [`conv`]: im2col/col2im on `[C, B, H, W]` activations;
+//! - [`amx`]: its bf16 products on AMX tiles (`agent.precision = "bf16"`,
+//!   the default where the CPU has AMX-BF16);
+//! - [`conv`]: im2col/col2im on `[C, B, H, W]` activations, and the im2col
+//!   offsets through which the bf16 path gathers its operands;
 //! - [`layout`]: where each parameter sits in the flat buffers;
 //! - [`net`]: the dueling network's forward and backward;
 //! - [`update`]: the learner (double-DQN targets, loss, Adam, target updates).
