@@ -253,7 +253,7 @@ impl PackedA {
     /// `dst (+)= self[r0..r0 + rows] * b` (`b` is `k x n`); `r0` a multiple of 32.
     ///
     /// # Safety
-    /// As [`gemm`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
+    /// As [`gemm()`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn gemm(
         &self,
@@ -295,7 +295,7 @@ pub struct PackedB {
 }
 
 impl PackedB {
-    /// Gathers and packs `G` (layout of [`pack_b`]). Needs [`available`].
+    /// Gathers and packs `G` in tile order. Needs [`available`].
     ///
     /// # Panics
     /// If an offset pair reaches outside `x`.
@@ -320,7 +320,7 @@ impl PackedB {
     /// `dst (+)= a * G` for a prepacked `a` (its depth `k` as gathered).
     ///
     /// # Safety
-    /// As [`gemm`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
+    /// As [`gemm()`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
     pub unsafe fn gemm_packed(&self, a: &PackedA, dst: *mut f32, ds: (isize, isize), acc: bool) {
         assert_eq!(a.k, self.k, "depths of the packed operands");
         kernel(
@@ -338,7 +338,7 @@ impl PackedB {
     /// `dst (+)= a * G` for `a` of `m x k` (`k` as gathered).
     ///
     /// # Safety
-    /// As [`gemm`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
+    /// As [`gemm()`]; `dst` element `(i, j)` at `dst + i * ds.0 + j * ds.1`.
     pub unsafe fn gemm(&self, m: usize, a: Mat, dst: *mut f32, ds: (isize, isize), acc: bool) {
         let kt = self.k.div_ceil(32);
         PACK.with(|p| {

@@ -1,6 +1,6 @@
 //! The matrix-multiply seam of the fused learner.
 //!
-//! Every product goes through [`Gemm::run`]: `dst (+)= lhs * rhs` on strided
+//! Every product goes through [`gemm1`] or [`gemm2`]: `dst (+)= lhs * rhs` on strided
 //! f32 matrices. Products are split in two halves by hand (rows, columns or
 //! the inner dimension, whichever the shape wants) and run with
 //! `rayon::join`; `gemm`'s own threading slows these skinny shapes. The split
