@@ -421,6 +421,41 @@ unsafe fn run(
     })
 }
 
+/// The four f32 accumulator tiles (`tmm0..tmm3`: a 32x32 block, rows
+/// `row` floats apart) from memory at `base`.
+#[inline(always)]
+unsafe fn load_acc(base: *const f32, row: isize) {
+    asm!(
+        "tileloadd tmm0, [{d0} + {s}*1]",
+        "tileloadd tmm1, [{d1} + {s}*1]",
+        "tileloadd tmm2, [{d2} + {s}*1]",
+        "tileloadd tmm3, [{d3} + {s}*1]",
+        d0 = in(reg) base,
+        d1 = in(reg) base.add(16),
+        d2 = in(reg) base.offset(16 * row),
+        d3 = in(reg) base.offset(16 * row + 16),
+        s = in(reg) row as usize * 4,
+        options(nostack)
+    );
+}
+
+/// The four accumulator tiles to memory at `base` (layout of [`load_acc`]).
+#[inline(always)]
+unsafe fn store_acc(base: *mut f32, row: isize) {
+    asm!(
+        "tilestored [{d0} + {s}*1], tmm0",
+        "tilestored [{d1} + {s}*1], tmm1",
+        "tilestored [{d2} + {s}*1], tmm2",
+        "tilestored [{d3} + {s}*1], tmm3",
+        d0 = in(reg) base,
+        d1 = in(reg) base.add(16),
+        d2 = in(reg) base.offset(16 * row),
+        d3 = in(reg) base.offset(16 * row + 16),
+        s = in(reg) row as usize * 4,
+        options(nostack)
+    );
+}
+
 /// k-steps (2 kB blocks) to prefetch ahead in [`kernel`].
 const PREFETCH: usize = 4;
 
@@ -447,20 +482,8 @@ unsafe fn kernel(
             // (to accumulate) and store straight from and to it.
             let full = cs == 1 && m - mi * 32 >= 32 && n - nj * 32 >= 32;
             let d0 = dst.offset((mi * 32) as isize * rs + (nj * 32) as isize * cs);
-            let ds = rs as usize * 4;
             if full && acc {
-                asm!(
-                    "tileloadd tmm0, [{d0} + {s}*1]",
-                    "tileloadd tmm1, [{d1} + {s}*1]",
-                    "tileloadd tmm2, [{d2} + {s}*1]",
-                    "tileloadd tmm3, [{d3} + {s}*1]",
-                    d0 = in(reg) d0,
-                    d1 = in(reg) d0.add(16),
-                    d2 = in(reg) d0.offset(16 * rs),
-                    d3 = in(reg) d0.offset(16 * rs + 16),
-                    s = in(reg) ds,
-                    options(nostack)
-                );
+                load_acc(d0, rs);
             } else {
                 asm!(
                     "tilezero tmm0",
@@ -499,33 +522,11 @@ unsafe fn kernel(
                 );
             }
             if full {
-                asm!(
-                    "tilestored [{d0} + {s}*1], tmm0",
-                    "tilestored [{d1} + {s}*1], tmm1",
-                    "tilestored [{d2} + {s}*1], tmm2",
-                    "tilestored [{d3} + {s}*1], tmm3",
-                    d0 = in(reg) d0,
-                    d1 = in(reg) d0.add(16),
-                    d2 = in(reg) d0.offset(16 * rs),
-                    d3 = in(reg) d0.offset(16 * rs + 16),
-                    s = in(reg) ds,
-                    options(nostack)
-                );
+                store_acc(d0, rs);
                 continue;
             }
             let cp = c.0.as_mut_ptr();
-            asm!(
-                "tilestored [{c0} + {s}*1], tmm0",
-                "tilestored [{c1} + {s}*1], tmm1",
-                "tilestored [{c2} + {s}*1], tmm2",
-                "tilestored [{c3} + {s}*1], tmm3",
-                c0 = in(reg) cp,
-                c1 = in(reg) cp.add(16),
-                c2 = in(reg) cp.add(512),
-                c3 = in(reg) cp.add(528),
-                s = in(reg) 128usize,
-                options(nostack)
-            );
+            store_acc(cp, 32);
             let rows = (m - mi * 32).min(32);
             let cols = n - nj * 32;
             let cols = cols.min(32);
