@@ -240,6 +240,56 @@ fn assert_loss_halves(l: &mut Learner, b: &Batch, n: usize, what: &str) {
     assert!(last < 0.5 * first, "{what}: loss {first} -> {last}");
 }
 
+/// f32 and bf16 fused learners from the same seed, their gradients on one
+/// batch of `n`: loss and Q(s, a) agree, and every parameter's gradient stays
+/// within 20% of f32's (the forward's activations are within 0.4%, but the
+/// gradients, sums over the batch that nearly cancel, move by up to ~13% at
+/// init: biases, conv1). Returns the bf16 learner and the batch.
+fn bf16_against_f32(
+    cfg: &AgentConfig,
+    shape: ObsShape,
+    n: usize,
+    seed: u64,
+    batch_seed: u64,
+) -> (Learner, Batch) {
+    let bf_cfg = AgentConfig {
+        precision: crate::Precision::Bf16,
+        ..cfg.clone()
+    };
+    let mut a = learner_for(cfg, shape, 8, ConvImpl::Fused, seed);
+    let mut b = learner_for(&bf_cfg, shape, 8, ConvImpl::Fused, seed);
+    assert_eq!(b.backend_name(), "fused-bf16-amx");
+    let batch = batch_for(
+        shape,
+        8,
+        n,
+        &mut ChaCha8Rng::seed_from_u64(batch_seed),
+        3,
+        4,
+    );
+    let hp = a.update_params();
+    let (la, qa, _) = a.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
+    let (lb, qb, _) = b.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
+    assert!(
+        (la - lb).abs() <= 2e-2 * la.abs(),
+        "{shape:?}: loss {la} vs {lb}"
+    );
+    assert!(rel(&qb, &qa) < 1e-2, "{shape:?}: Q(s, a)");
+    let (ga, gb) = (
+        a.fused().unwrap().grad_vectors(),
+        b.fused().unwrap().grad_vectors(),
+    );
+    for (i, (x, y)) in gb.iter().zip(&ga).enumerate() {
+        let r = rel(x, y);
+        assert!(
+            r < 0.2,
+            "{shape:?} batch {n}: {} bf16 vs f32 relative error {r}",
+            crate::qnet::PARAM_NAMES[i]
+        );
+    }
+    (b, batch)
+}
+
 #[test]
 fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
     if !crate::fused::amx::available() {
@@ -251,37 +301,11 @@ fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
         height: 42,
         width: 42,
     };
-    let f32_cfg = AgentConfig {
+    let cfg = AgentConfig {
         learning_rate: 1e-3,
         ..EXACT.clone()
     };
-    let bf_cfg = AgentConfig {
-        precision: crate::Precision::Bf16,
-        ..f32_cfg.clone()
-    };
-    let mut a = learner_for(&f32_cfg, shape, 8, ConvImpl::Fused, 5);
-    let mut b = learner_for(&bf_cfg, shape, 8, ConvImpl::Fused, 5);
-    assert_eq!(b.backend_name(), "fused-bf16-amx");
-    let batch = batch_for(shape, 8, 16, &mut ChaCha8Rng::seed_from_u64(6), 3, 4);
-    let hp = a.update_params();
-    let (la, _, _) = a.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
-    let (lb, _, _) = b.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
-    assert!((la - lb).abs() <= 2e-2 * la.abs(), "loss {la} vs {lb}");
-    let (ga, gb) = (
-        a.fused().unwrap().grad_vectors(),
-        b.fused().unwrap().grad_vectors(),
-    );
-    for (i, (x, y)) in gb.iter().zip(&ga).enumerate() {
-        let r = rel(x, y);
-        // The forward's activations are within 0.4% of f32, but the
-        // gradients (sums over the batch that nearly cancel) move by up to
-        // ~13% here at init (biases, conv1).
-        assert!(
-            r < 0.2,
-            "{}: bf16 vs f32 relative error {r}",
-            crate::qnet::PARAM_NAMES[i]
-        );
-    }
+    let (mut b, batch) = bf16_against_f32(&cfg, shape, 16, 5, 6);
     assert_loss_halves(&mut b, &batch, 30, "bf16");
 }
 
@@ -299,33 +323,6 @@ fn bf16_gradients_follow_f32_at_84x84_and_batch_1() {
         width: 84,
     };
     for (shape, n) in [(big, 4), (super::SMALL, 1)] {
-        let f32_cfg = EXACT.clone();
-        let bf_cfg = AgentConfig {
-            precision: crate::Precision::Bf16,
-            ..f32_cfg.clone()
-        };
-        let mut a = learner_for(&f32_cfg, shape, 8, ConvImpl::Fused, 9);
-        let mut b = learner_for(&bf_cfg, shape, 8, ConvImpl::Fused, 9);
-        let batch = batch_for(shape, 8, n, &mut ChaCha8Rng::seed_from_u64(2), 3, 4);
-        let hp = a.update_params();
-        let (la, qa, _) = a.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
-        let (lb, qb, _) = b.fused_mut().unwrap().gradients(&batch, &hp).unwrap();
-        assert!(
-            (la - lb).abs() <= 2e-2 * la.abs(),
-            "{shape:?}: loss {la} vs {lb}"
-        );
-        assert!(rel(&qb, &qa) < 1e-2, "{shape:?}: Q(s, a)");
-        let (ga, gb) = (
-            a.fused().unwrap().grad_vectors(),
-            b.fused().unwrap().grad_vectors(),
-        );
-        for (i, (x, y)) in gb.iter().zip(&ga).enumerate() {
-            let r = rel(x, y);
-            assert!(
-                r < 0.2,
-                "{shape:?} batch {n}: {} bf16 vs f32 relative error {r}",
-                crate::qnet::PARAM_NAMES[i]
-            );
-        }
+        bf16_against_f32(&EXACT, shape, n, 9, 2);
     }
 }
