@@ -31,6 +31,9 @@ pub struct Agent {
     act_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
     batch: Batch,
+    /// Extra metadata every policy file of this agent carries (the trainer
+    /// records the action table, so a policy runs without its config).
+    extra_meta: Vec<(String, String)>,
 }
 
 /// Serialisable ChaCha8 position.
@@ -119,6 +122,7 @@ impl Agent {
             act_rng: stream(seed, 1),
             sample_rng: stream(seed, 2),
             batch: Batch::default(),
+            extra_meta: Vec::new(),
         })
     }
 
@@ -253,17 +257,28 @@ impl Agent {
         self.exploration.name()
     }
 
+    /// Adds `key = value` to the metadata of every policy file and
+    /// checkpoint this agent writes. The keys the agent writes itself
+    /// (`format`, `frames`, `height`, `width`, `n_actions`) cannot be replaced.
+    pub fn set_policy_metadata(&mut self, key: &str, value: String) {
+        self.extra_meta.retain(|(k, _)| k != key);
+        self.extra_meta.push((key.to_string(), value));
+    }
+
     fn policy_meta(&self) -> HashMap<String, String> {
-        [
-            ("format", POLICY_FORMAT.to_string()),
-            ("frames", self.shape.frames.to_string()),
-            ("height", self.shape.height.to_string()),
-            ("width", self.shape.width.to_string()),
-            ("n_actions", self.n_actions.to_string()),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect()
+        let mut meta: HashMap<String, String> = self.extra_meta.iter().cloned().collect();
+        meta.extend(
+            [
+                ("format", POLICY_FORMAT.to_string()),
+                ("frames", self.shape.frames.to_string()),
+                ("height", self.shape.height.to_string()),
+                ("width", self.shape.width.to_string()),
+                ("n_actions", self.n_actions.to_string()),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v)),
+        );
+        meta
     }
 
     /// Saves the online network as a policy file (safetensors with the obs
@@ -460,6 +475,14 @@ impl Policy {
             width: count("width")?,
         };
         Ok((shape, count("n_actions")?))
+    }
+
+    /// One metadata value of a policy file (`None` if the file lacks it),
+    /// read from its header alone; for keys set with
+    /// [`Agent::set_policy_metadata`].
+    pub fn file_metadata(path: &Path, key: &str) -> Result<Option<String>, AgentError> {
+        Self::file_shape(path)?;
+        Ok(load_metadata(path)?.remove(key))
     }
 
     /// Loads a policy file written by [`Agent::save_weights`] (or a

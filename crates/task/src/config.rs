@@ -14,7 +14,10 @@ pub struct TaskConfig {
     pub control_period: f32,
     /// Steps after which an episode is truncated (not terminated).
     pub max_steps: usize,
-    /// The discrete action table (DESIGN.md): no action moves backwards.
+    /// The discrete action table. The default is the article's 8 actions,
+    /// none of which moves backwards; `configs/hallway-17.toml` adds the nine
+    /// backward and hover actions the article proposes (see
+    /// [`ActionSpec::backward_table`]).
     pub actions: Vec<ActionSpec>,
     pub reward: RewardConfig,
     pub observation: ObservationConfig,
@@ -36,7 +39,7 @@ impl Default for TaskConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActionSpec {
-    /// Forward speed, m/s (must be >= 0: the drone never flies backwards).
+    /// Forward speed, m/s (negative flies backwards, 0 hovers).
     pub forward: f32,
     /// Vertical speed, m/s, NED: + is down.
     pub vertical: f32,
@@ -45,13 +48,9 @@ pub struct ActionSpec {
 }
 
 impl ActionSpec {
-    /// The 8-action table of DESIGN.md.
+    /// The article's 8 actions: forward at 1 or 2 m/s, turning at 30 deg/s,
+    /// turning on the spot (0.25 m/s) at 60 deg/s, climbing or descending.
     pub fn article_table() -> Vec<ActionSpec> {
-        let a = |forward, vertical, yaw_rate_deg| ActionSpec {
-            forward,
-            vertical,
-            yaw_rate_deg,
-        };
         vec![
             a(1.0, 0.0, 0.0),
             a(2.0, 0.0, 0.0),
@@ -62,6 +61,41 @@ impl ActionSpec {
             a(1.0, -0.5, 0.0),
             a(1.0, 0.5, 0.0),
         ]
+    }
+
+    /// The article's 8 actions plus the nine it proposes and did not try
+    /// ("moving backwards in three dimensions would add nine additional
+    /// actions"): backwards straight, turning left or right, climbing or
+    /// descending, and fast; hovering in place, climbing or descending.
+    /// With them the drone can give way to a person walking into it, or rise
+    /// over them (the Hallway is 3 m high, the person 1.75 m).
+    pub fn backward_table() -> Vec<ActionSpec> {
+        let mut t = Self::article_table();
+        t.extend([
+            a(-1.0, 0.0, 0.0),
+            a(-1.0, 0.0, -30.0),
+            a(-1.0, 0.0, 30.0),
+            a(-1.0, -0.5, 0.0),
+            a(-1.0, 0.5, 0.0),
+            a(-2.0, 0.0, 0.0),
+            a(0.0, 0.0, 0.0),
+            a(0.0, -0.5, 0.0),
+            a(0.0, 0.5, 0.0),
+        ]);
+        t
+    }
+
+    /// Whether the action moves the drone backwards.
+    pub fn is_backward(&self) -> bool {
+        self.forward < 0.0
+    }
+}
+
+fn a(forward: f32, vertical: f32, yaw_rate_deg: f32) -> ActionSpec {
+    ActionSpec {
+        forward,
+        vertical,
+        yaw_rate_deg,
     }
 }
 
@@ -163,20 +197,17 @@ impl TaskConfig {
             return Err(bad("task.actions", "empty: expected at least one action"));
         }
         for (i, a) in self.actions.iter().enumerate() {
-            if !(a.forward.is_finite() && a.forward >= 0.0) {
-                return Err(bad(
-                    &format!("task.actions[{i}].forward"),
-                    format!(
-                        "{}: expected a finite speed >= 0 (no action moves backwards)",
-                        a.forward
-                    ),
-                ));
-            }
-            if !a.vertical.is_finite() || !a.yaw_rate_deg.is_finite() {
-                return Err(bad(
-                    &format!("task.actions[{i}]"),
-                    "expected finite vertical and yaw_rate_deg",
-                ));
+            for (k, v) in [
+                ("forward", a.forward),
+                ("vertical", a.vertical),
+                ("yaw_rate_deg", a.yaw_rate_deg),
+            ] {
+                if !v.is_finite() {
+                    return Err(bad(
+                        &format!("task.actions[{i}].{k}"),
+                        format!("{v}: expected a finite number"),
+                    ));
+                }
             }
         }
         let o = &self.observation;

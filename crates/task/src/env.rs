@@ -24,6 +24,9 @@ pub struct StepInfo {
     /// backend knows the person's pose.
     pub person_distance: Option<f32>,
     pub collided: bool,
+    /// The collision was with the person (the backend names the object hit
+    /// by its segmentation id; false when it cannot tell).
+    pub collided_with_person: bool,
     pub drone: Pose,
     pub person: Option<Pose>,
     /// The velocity command held on this step (zero after reset).
@@ -214,6 +217,8 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
             detection: detection.clone(),
             person_distance,
             collided: f.collision.has_collided,
+            collided_with_person: f.collision.has_collided
+                && f.person_id.is_some_and(|id| id == f.collision.object_id),
             drone,
             person: f.person,
             command,

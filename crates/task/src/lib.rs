@@ -21,6 +21,6 @@ pub mod reward;
 pub use config::{ActionSpec, ConfigError, ObservationConfig, RewardConfig, TaskConfig};
 pub use detector::{DetectError, Detection, Detector, GroundTruthConfig, GroundTruthDetector};
 pub use env::{EnvError, FollowEnv, Step, StepInfo};
-pub use eval::{evaluate, EpisodeStats, EvalSummary};
+pub use eval::{evaluate, EpisodeEnd, EpisodeStats, EvalSummary};
 pub use observation::{Observation, ObservationSpace, StateEncoder};
 pub use policy::{Policy, RandomPolicy, ServoPolicy};

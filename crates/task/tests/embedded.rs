@@ -147,3 +147,96 @@ fn a_person_behind_the_middle_wall_is_not_detected() {
     // Mirrored across the 3 m-high middle wall: hidden.
     assert!(!seen_from(p.position.x - 1.0, 14.0 - p.position.y));
 }
+
+/// A fixed action, for evaluation tests.
+struct Always(usize);
+impl Policy for Always {
+    fn name(&self) -> String {
+        format!("always-{}", self.0)
+    }
+    fn act(&mut self, _: &skyfollow_task::Observation, _: &skyfollow_task::StepInfo) -> usize {
+        self.0
+    }
+}
+
+#[test]
+fn follow_rate_counts_a_crash_as_lost_budget_and_names_what_was_hit() {
+    use skyfollow_task::{evaluate, EpisodeEnd};
+    // Flying straight at 2 m/s down the tiny world hits the far wall early.
+    let mut e = env("tiny", TaskConfig::default());
+    let s = evaluate(&mut e, &mut Always(1), 1, 5, |_| {}).unwrap();
+    let ep = &s.per_episode[0];
+    assert_eq!(ep.budget, 600);
+    assert!(ep.length < 600 && ep.collided, "{ep:?}");
+    assert_eq!(ep.follow_rate(), ep.tracked_steps as f64 / 600.0);
+    assert!(ep.follow_rate() < ep.tracking_rate() || ep.tracked_steps == 0);
+    assert_ne!(ep.end, EpisodeEnd::Truncated);
+    assert_eq!(
+        s.person_collision_rate + s.world_collision_rate,
+        s.collision_rate
+    );
+    assert_eq!(s.follow_rate, ep.follow_rate());
+}
+
+#[test]
+fn walking_into_the_person_is_a_person_collision_and_a_budget_run_truncates() {
+    use skyfollow_task::{evaluate, EpisodeEnd, ServoPolicy};
+    // The servo follower in the hallway: the person turns back and walks
+    // into it (the article's hard case), so episodes end on the person.
+    let mut e = env("hallway", TaskConfig::default());
+    let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
+    let mut servo = ServoPolicy::new(Default::default(), commands, 20.0);
+    let s = evaluate(&mut e, &mut servo, 3, 1000, |_| {}).unwrap();
+    assert!(
+        s.per_episode
+            .iter()
+            .any(|ep| ep.end == EpisodeEnd::PersonCollision),
+        "{:?}",
+        s.per_episode
+    );
+    assert!(s.person_collision_rate > 0.0);
+    // A short budget that nothing reaches the end of truncates.
+    let mut task = TaskConfig::default();
+    task.max_steps = 4;
+    let mut e = env("hallway", task);
+    let s = evaluate(&mut e, &mut Always(4), 2, 3, |_| {}).unwrap();
+    assert!(s
+        .per_episode
+        .iter()
+        .all(|ep| ep.end == EpisodeEnd::Truncated));
+    assert_eq!(s.collision_rate, 0.0);
+}
+
+#[test]
+fn the_17_action_table_flies_backwards_and_the_servo_backs_away() {
+    use skyfollow_task::{ActionSpec, ServoPolicy};
+    let mut task = TaskConfig::default();
+    task.actions = ActionSpec::backward_table();
+    let mut e = env("hallway", task.clone());
+    let (_, info) = e.reset(3).unwrap();
+    let (p0, ahead) = (info.drone.position, info.drone.forward());
+    let back = task.actions.iter().position(|a| a.forward == -1.0).unwrap();
+    let mut s = e.step(back).unwrap();
+    for _ in 0..3 {
+        s = e.step(back).unwrap();
+    }
+    // Along the way it faced at the start: at least 0.5 m backwards in 1 s.
+    let moved = (s.info.drone.position - p0).dot(ahead);
+    assert!(moved < -0.5, "moved {moved} m along its heading");
+    // The servo backs away from a person who fills the image, with the
+    // 17-action table, and never picks a backward action without it.
+    let close = skyfollow_task::StepInfo {
+        detection: Some(skyfollow_task::Detection {
+            class: "person".into(),
+            score: 1.0,
+            bbox: [0.4, 0.05, 0.6, 0.95],
+        }),
+        ..Default::default()
+    };
+    let (obs, _) = e.reset(3).unwrap();
+    let commands: Vec<_> = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
+    let mut servo = ServoPolicy::new(Default::default(), commands.clone(), 20.0);
+    assert!(commands[servo.act(&obs, &close)].forward < 0.0);
+    let mut servo = ServoPolicy::new(Default::default(), commands[..8].to_vec(), 20.0);
+    assert!(commands[servo.act(&obs, &close)].forward > 0.0);
+}

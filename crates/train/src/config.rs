@@ -108,11 +108,74 @@ impl Default for TrainConfig {
     }
 }
 
+/// Deep-merges `top` into `base`: tables merge key by key, anything else
+/// (numbers, strings, arrays) replaces.
+fn merge(base: &mut toml::Table, top: toml::Table) {
+    for (k, v) in top {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 impl RunConfig {
     /// Parses a TOML run config; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<Self> {
         let cfg: RunConfig = toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
         cfg.validate().with_context(|| origin.to_string())?;
+        Ok(cfg)
+    }
+
+    /// Layers run configs and `KEY=VALUE` overrides: each file's keys
+    /// replace the same keys of the files before it (tables merge, arrays
+    /// such as `task.actions` are replaced whole), then each override sets
+    /// one dotted key (`task.reward.lost_penalty=1.0`; the value is TOML, a
+    /// bare word is a string). Unknown keys are errors that name them.
+    pub fn layered(files: &[std::path::PathBuf], overrides: &[String]) -> anyhow::Result<Self> {
+        let mut merged = toml::Table::new();
+        let mut origin = Vec::new();
+        for path in files {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            let table: toml::Table =
+                toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            merge(&mut merged, table);
+            origin.push(path.display().to_string());
+        }
+        for o in overrides {
+            let (key, value) = o.split_once('=').ok_or_else(|| {
+                anyhow::anyhow!("--set {o:?}: expected KEY=VALUE, e.g. task.max_steps=400")
+            })?;
+            let key = key.trim();
+            let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+            let mut table = &mut merged;
+            let parts: Vec<&str> = key.split('.').collect();
+            for part in &parts[..parts.len() - 1] {
+                let entry = table
+                    .entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                table = entry
+                    .as_table_mut()
+                    .ok_or_else(|| anyhow::anyhow!("--set {key}: `{part}` is not a table"))?;
+            }
+            table.insert(parts[parts.len() - 1].to_string(), value);
+            origin.push(format!("--set {key}"));
+        }
+        let origin = if origin.is_empty() {
+            "the defaults".to_string()
+        } else {
+            origin.join(" + ")
+        };
+        let cfg: RunConfig = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        cfg.validate().with_context(|| origin.clone())?;
         Ok(cfg)
     }
 
@@ -207,7 +270,7 @@ mod tests {
     }
 
     #[test]
-    fn unknown_action_field_and_backward_action_are_named() {
+    fn unknown_action_field_and_non_finite_action_are_named() {
         let e = format!(
             "{:#}",
             RunConfig::from_toml(
@@ -220,12 +283,74 @@ mod tests {
         let e = format!(
             "{:#}",
             RunConfig::from_toml(
-                "[[task.actions]]\nforward = -1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\n",
+                "[[task.actions]]\nforward = -1.0\nvertical = nan\nyaw_rate_deg = 0.0\n",
                 "x.toml"
             )
             .unwrap_err()
         );
-        assert!(e.contains("task.actions[0].forward"), "{e}");
+        assert!(e.contains("task.actions[0].vertical"), "{e}");
+    }
+
+    #[test]
+    fn the_17_action_config_is_the_backward_table() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let cfg = RunConfig::load(&dir.join("actions-17.toml")).unwrap();
+        assert_eq!(
+            cfg.task.actions,
+            skyfollow_task::ActionSpec::backward_table()
+        );
+        assert_eq!(cfg.task.actions.len(), 17);
+        assert_eq!(
+            cfg.task.actions.iter().filter(|a| a.is_backward()).count(),
+            6
+        );
+        assert_eq!(
+            &cfg.task.actions[..8],
+            &skyfollow_task::ActionSpec::article_table()[..]
+        );
+    }
+
+    #[test]
+    fn layers_merge_tables_replace_arrays_and_overrides_win() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.toml");
+        let b = dir.path().join("b.toml");
+        std::fs::write(
+            &a,
+            "world = \"hallway\"\n[task]\nmax_steps = 400\n[task.reward]\nlost_penalty = 2.0\n",
+        )
+        .unwrap();
+        std::fs::write(&b, "[task.reward]\ndistance_weight = 0.5\n[[task.actions]]\nforward = 0.0\nvertical = 0.0\nyaw_rate_deg = 0.0\n").unwrap();
+        let cfg = RunConfig::layered(
+            &[a.clone(), b],
+            &["task.max_steps=300".into(), "seed=9".into()],
+        )
+        .unwrap();
+        assert_eq!(cfg.world, "hallway");
+        assert_eq!(cfg.task.max_steps, 300);
+        assert_eq!(cfg.seed, 9);
+        assert_eq!(cfg.task.reward.lost_penalty, 2.0);
+        assert_eq!(cfg.task.reward.distance_weight, 0.5);
+        assert_eq!(cfg.task.actions.len(), 1);
+        assert_eq!(RunConfig::layered(&[], &[]).unwrap(), RunConfig::default());
+        let e = format!(
+            "{:#}",
+            RunConfig::layered(&[a.clone()], &["task.max_stepz=3".into()]).unwrap_err()
+        );
+        assert!(
+            e.contains("max_stepz") && e.contains("--set task.max_stepz"),
+            "{e}"
+        );
+        let e = format!(
+            "{:#}",
+            RunConfig::layered(&[a.clone()], &["task.max_steps".into()]).unwrap_err()
+        );
+        assert!(e.contains("KEY=VALUE"), "{e}");
+        let e = format!(
+            "{:#}",
+            RunConfig::layered(&[a], &["world.x=1".into()]).unwrap_err()
+        );
+        assert!(e.contains("`world` is not a table"), "{e}");
     }
 
     #[test]

@@ -1,8 +1,8 @@
 //! Learning curves over seeds: smoothing, a common step grid, the mean and a
 //! bootstrap 95% confidence band, and the comparison table's numbers.
 //!
-//! A run's curve is its episode returns against the global step at which
-//! each episode ended, smoothed by a trailing moving average over `window`
+//! A run's curve is one [`Metric`] of its episodes (the return, or the
+//! follow rate) against the global step at which each episode ended, smoothed by a trailing moving average over `window`
 //! episodes. To average runs whose episodes end at different steps, each
 //! smoothed curve is sampled on a common grid of steps (the value of the last
 //! episode that ended at or before the grid step). The band at each grid step
@@ -13,6 +13,27 @@ use crate::metrics::EpisodeRow;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+
+/// What a curve plots, per training episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// The episode's return.
+    Return,
+    /// Detected steps over the episode budget (the headline measure).
+    FollowRate,
+}
+
+impl Metric {
+    /// The metric of each episode.
+    pub fn values(self, rows: &[EpisodeRow]) -> Vec<f64> {
+        rows.iter()
+            .map(|r| match self {
+                Metric::Return => r.episode_return,
+                Metric::FollowRate => r.follow_rate,
+            })
+            .collect()
+    }
+}
 
 /// Trailing moving average over `window` episodes (shorter at the start).
 pub fn smooth(values: &[f64], window: usize) -> Vec<f64> {
@@ -29,10 +50,9 @@ pub fn smooth(values: &[f64], window: usize) -> Vec<f64> {
     out
 }
 
-/// A run's smoothed returns sampled at `grid` steps (NaN before its first episode ends).
-pub fn on_grid(rows: &[EpisodeRow], window: usize, grid: &[u64]) -> Vec<f64> {
-    let returns: Vec<f64> = rows.iter().map(|r| r.episode_return).collect();
-    let s = smooth(&returns, window);
+/// A run's smoothed metric sampled at `grid` steps (NaN before its first episode ends).
+pub fn on_grid(rows: &[EpisodeRow], metric: Metric, window: usize, grid: &[u64]) -> Vec<f64> {
+    let s = smooth(&metric.values(rows), window);
     let mut out = Vec::with_capacity(grid.len());
     let mut j = 0;
     for &g in grid {
@@ -88,6 +108,45 @@ pub fn bootstrap_mean(
     }
 }
 
+/// `mean(a) - mean(b)` with a bootstrap `confidence` interval: each group's
+/// seeds resampled with replacement, independently.
+pub fn bootstrap_difference(
+    a: &[f64],
+    b: &[f64],
+    resamples: usize,
+    confidence: f64,
+    rng: &mut ChaCha8Rng,
+) -> Band {
+    let finite =
+        |xs: &[f64]| -> Vec<f64> { xs.iter().copied().filter(|v| v.is_finite()).collect() };
+    let (a, b) = (finite(a), finite(b));
+    if a.is_empty() || b.is_empty() {
+        return Band {
+            mean: f64::NAN,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+    }
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let resample = |xs: &[f64], rng: &mut ChaCha8Rng| {
+        (0..xs.len())
+            .map(|_| xs[rng.gen_range(0..xs.len())])
+            .sum::<f64>()
+            / xs.len() as f64
+    };
+    let mut diffs: Vec<f64> = (0..resamples.max(1))
+        .map(|_| resample(&a, rng) - resample(&b, rng))
+        .collect();
+    diffs.sort_by(f64::total_cmp);
+    let q = |p: f64| diffs[((p * (diffs.len() - 1) as f64).round() as usize).min(diffs.len() - 1)];
+    let tail = (1.0 - confidence) / 2.0;
+    Band {
+        mean: mean(&a) - mean(&b),
+        lo: q(tail),
+        hi: q(1.0 - tail),
+    }
+}
+
 /// One strategy's curve: a band per grid step.
 #[derive(Clone, Debug, Serialize)]
 pub struct Curve {
@@ -100,11 +159,15 @@ pub struct Curve {
 pub fn group_curve(
     label: &str,
     runs: &[Vec<EpisodeRow>],
+    metric: Metric,
     window: usize,
     grid: &[u64],
     seed: u64,
 ) -> Curve {
-    let per_run: Vec<Vec<f64>> = runs.iter().map(|r| on_grid(r, window, grid)).collect();
+    let per_run: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| on_grid(r, metric, window, grid))
+        .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let bands = (0..grid.len())
         .map(|i| {
@@ -119,16 +182,18 @@ pub fn group_curve(
     }
 }
 
-/// Mean return of the episodes that ended in the last `fraction` of `total` steps.
-pub fn final_return(rows: &[EpisodeRow], total: u64, fraction: f64) -> f64 {
+/// Mean metric of the episodes that ended in the last `fraction` of `total` steps.
+pub fn final_value(rows: &[EpisodeRow], metric: Metric, total: u64, fraction: f64) -> f64 {
     let from = (total as f64 * (1.0 - fraction)) as u64;
+    let values = metric.values(rows);
     let tail: Vec<f64> = rows
         .iter()
-        .filter(|r| r.step > from)
-        .map(|r| r.episode_return)
+        .zip(&values)
+        .filter(|(r, _)| r.step > from)
+        .map(|(_, &v)| v)
         .collect();
     if tail.is_empty() {
-        rows.last().map_or(f64::NAN, |r| r.episode_return)
+        values.last().copied().unwrap_or(f64::NAN)
     } else {
         tail.iter().sum::<f64>() / tail.len() as f64
     }
@@ -136,18 +201,22 @@ pub fn final_return(rows: &[EpisodeRow], total: u64, fraction: f64) -> f64 {
 
 /// Area under the smoothed curve, per step (the mean height over the grid),
 /// so runs of different lengths compare.
-pub fn area_under_curve(rows: &[EpisodeRow], window: usize, grid: &[u64]) -> f64 {
-    let ys: Vec<f64> = on_grid(rows, window, grid)
+pub fn area_under_curve(rows: &[EpisodeRow], metric: Metric, window: usize, grid: &[u64]) -> f64 {
+    let ys: Vec<f64> = on_grid(rows, metric, window, grid)
         .into_iter()
         .map(|v| if v.is_nan() { 0.0 } else { v })
         .collect();
     ys.iter().sum::<f64>() / ys.len().max(1) as f64
 }
 
-/// The first step at which the smoothed return reaches `threshold`.
-pub fn steps_to_threshold(rows: &[EpisodeRow], window: usize, threshold: f64) -> Option<u64> {
-    let returns: Vec<f64> = rows.iter().map(|r| r.episode_return).collect();
-    smooth(&returns, window)
+/// The first step at which the smoothed metric reaches `threshold`.
+pub fn steps_to_threshold(
+    rows: &[EpisodeRow],
+    metric: Metric,
+    window: usize,
+    threshold: f64,
+) -> Option<u64> {
+    smooth(&metric.values(rows), window)
         .iter()
         .zip(rows)
         .find(|(v, _)| **v >= threshold)
@@ -185,6 +254,8 @@ mod tests {
                 episode_return: ret,
                 length: 1,
                 collided: 0,
+                end: "truncated".into(),
+                follow_rate: ret / 10.0,
                 tracking_rate: 0.0,
                 mean_centring_error: 0.0,
                 mean_follow_distance: 0.0,
@@ -206,7 +277,7 @@ mod tests {
     fn grid_sampling_holds_the_last_finished_episode() {
         let r = rows(&[(10, 1.0), (25, 3.0), (40, 5.0)]);
         assert_eq!(grid(40, 4), vec![10, 20, 30, 40]);
-        let ys = on_grid(&r, 1, &[5, 10, 20, 30, 40]);
+        let ys = on_grid(&r, Metric::Return, 1, &[5, 10, 20, 30, 40]);
         assert!(ys[0].is_nan());
         assert_eq!(&ys[1..], &[1.0, 1.0, 3.0, 5.0]);
     }
@@ -231,6 +302,18 @@ mod tests {
     }
 
     #[test]
+    fn difference_interval_excludes_zero_only_for_a_real_gap() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let a = [1.0, 1.1, 0.9, 1.05, 0.95];
+        let b = [0.0, 0.1, -0.1, 0.05, -0.05];
+        let d = bootstrap_difference(&a, &b, 2000, 0.95, &mut rng);
+        assert!((d.mean - 1.0).abs() < 1e-12);
+        assert!(d.lo > 0.8 && d.hi < 1.2, "{d:?}");
+        let d = bootstrap_difference(&a, &a, 2000, 0.95, &mut rng);
+        assert!(d.lo < 0.0 && d.hi > 0.0, "{d:?}");
+    }
+
+    #[test]
     fn two_seed_band_spans_the_seeds() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let b = bootstrap_mean(&[0.0, 2.0], 2000, 0.95, &mut rng);
@@ -240,14 +323,22 @@ mod tests {
     #[test]
     fn table_numbers() {
         let r = rows(&[(10, 0.0), (50, 1.0), (95, 3.0), (100, 5.0)]);
-        assert_eq!(final_return(&r, 100, 0.1), 4.0);
-        assert_eq!(steps_to_threshold(&r, 1, 2.5), Some(95));
-        assert_eq!(steps_to_threshold(&r, 1, 9.0), None);
+        assert_eq!(final_value(&r, Metric::Return, 100, 0.1), 4.0);
+        assert_eq!(final_value(&r, Metric::FollowRate, 100, 0.1), 0.4);
+        assert_eq!(steps_to_threshold(&r, Metric::Return, 1, 2.5), Some(95));
+        assert_eq!(steps_to_threshold(&r, Metric::Return, 1, 9.0), None);
+        assert_eq!(
+            steps_to_threshold(&r, Metric::FollowRate, 1, 0.25),
+            Some(95)
+        );
         let (m, s) = mean_std(&[1.0, 3.0]);
         assert_eq!(m, 2.0);
         assert!((s - 2f64.sqrt()).abs() < 1e-12);
         assert!(
-            (area_under_curve(&r, 1, &grid(100, 4)) - (0.0 + 1.0 + 1.0 + 5.0) / 4.0).abs() < 1e-12
+            (area_under_curve(&r, Metric::Return, 1, &grid(100, 4))
+                - (0.0 + 1.0 + 1.0 + 5.0) / 4.0)
+                .abs()
+                < 1e-12
         );
     }
 }

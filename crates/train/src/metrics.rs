@@ -20,6 +20,13 @@ pub struct EpisodeRow {
     pub episode_return: f64,
     pub length: usize,
     pub collided: u8,
+    /// How the episode ended: `person-collision`, `world-collision` or
+    /// `truncated` (empty in logs written before it existed).
+    #[serde(default)]
+    pub end: String,
+    /// Detected steps over the episode budget (NaN in older logs).
+    #[serde(default = "nan")]
+    pub follow_rate: f64,
     pub tracking_rate: f64,
     pub mean_centring_error: f64,
     pub mean_follow_distance: f64,
@@ -29,6 +36,10 @@ pub struct EpisodeRow {
     pub convergence_error: f64,
     /// Mean training loss over the episode's updates (NaN before learning starts).
     pub loss: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// Appends rows to a CSV log (`metrics.csv`, `evals.csv`) that a checkpoint
@@ -74,13 +85,15 @@ impl CsvLog {
 }
 
 /// The columns of `metrics.csv`, in [`EpisodeRow`]'s order.
-pub const METRICS_HEADER: [&str; 13] = [
+pub const METRICS_HEADER: [&str; 15] = [
     "step",
     "episode",
     "seed",
     "return",
     "length",
     "collided",
+    "end",
+    "follow_rate",
     "tracking_rate",
     "mean_centring_error",
     "mean_follow_distance",
@@ -111,6 +124,8 @@ mod tests {
             episode_return: 1.25,
             length: 10,
             collided: 1,
+            end: "world-collision".into(),
+            follow_rate: 0.25,
             tracking_rate: 0.5,
             mean_centring_error: f64::NAN,
             mean_follow_distance: 2.0,

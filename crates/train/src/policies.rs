@@ -4,7 +4,7 @@ use crate::config::RunConfig;
 use crate::setup::Env;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
-use skyfollow_task::{Observation, Policy, RandomPolicy, ServoPolicy, StepInfo};
+use skyfollow_task::{ActionSpec, Observation, Policy, RandomPolicy, ServoPolicy, StepInfo};
 use std::path::Path;
 
 /// A trained D3QN acting greedily.
@@ -53,6 +53,31 @@ pub fn policy_obs_shape(spec: &str) -> anyhow::Result<Option<ObsShape>> {
     let (shape, _) = skyfollow_agent::Policy::file_shape(path)
         .with_context(|| format!("cannot load policy {}", path.display()))?;
     Ok(Some(shape))
+}
+
+/// The policy-file metadata key holding the action table it was trained
+/// with (JSON: a list of `{forward, vertical, yaw_rate_deg}`).
+pub const ACTIONS_KEY: &str = "actions";
+
+/// The action table a policy file was trained with, from its metadata;
+/// `None` for `random`, `servo` and files written before it was recorded.
+pub fn policy_actions(spec: &str) -> anyhow::Result<Option<Vec<ActionSpec>>> {
+    if !spec.ends_with(".safetensors") {
+        return Ok(None);
+    }
+    let path = Path::new(spec);
+    let Some(json) = skyfollow_agent::Policy::file_metadata(path, ACTIONS_KEY)
+        .with_context(|| format!("cannot load policy {}", path.display()))?
+    else {
+        return Ok(None);
+    };
+    let actions: Vec<ActionSpec> = serde_json::from_str(&json).with_context(|| {
+        format!(
+            "{}: metadata `{ACTIONS_KEY}` is not an action table",
+            path.display()
+        )
+    })?;
+    Ok(Some(actions))
 }
 
 /// Makes `cfg` render and encode observations of `shape` (the camera at the

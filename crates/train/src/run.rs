@@ -8,7 +8,7 @@
 //!   events.out.tfevents.*       TensorBoard scalars
 //!   checkpoints/step-N/         agent (nets, optimizer, replay) + trainer.json
 //!   checkpoints/latest          name of the newest complete checkpoint
-//!   best.safetensors            best policy by evaluation return
+//!   best.safetensors            best policy by evaluation follow rate (ties: return)
 //!   final.safetensors           the policy at the end of the run
 //!   summary.json                the final evaluation
 //! ```
@@ -27,7 +27,6 @@ use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use skyfollow_agent::{Agent, ObsShape};
-use skyfollow_task::eval::run_episode;
 use skyfollow_task::{EpisodeStats, EvalSummary, Observation, Policy, StepInfo};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -71,6 +70,9 @@ struct TrainerState {
     loss_count: u64,
     updates: u64,
     best_eval_return: Option<f64>,
+    /// Follow rate of the evaluation that wrote `best.safetensors`.
+    #[serde(default)]
+    best_eval_follow_rate: Option<f64>,
     metrics_len: u64,
     evals_len: u64,
     events_file: String,
@@ -88,7 +90,8 @@ pub fn episode_seed(seed: u64, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-const EVALS_HEADER: [&str; 10] = [
+const EVALS_HEADER: [&str; 13] = [
+    "follow_rate",
     "policy",
     "episodes",
     "seed",
@@ -96,6 +99,8 @@ const EVALS_HEADER: [&str; 10] = [
     "std_return",
     "mean_length",
     "collision_rate",
+    "person_collision_rate",
+    "world_collision_rate",
     "tracking_rate",
     "mean_centring_error",
     "mean_follow_distance",
@@ -176,7 +181,7 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
     let [frames, height, width] = env.observation_space().shape;
-    Ok(Agent::new(
+    let mut agent = Agent::new(
         cfg.agent.clone(),
         ObsShape {
             frames,
@@ -186,7 +191,12 @@ fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
         env.action_count(),
         cfg.train.total_steps,
         cfg.seed,
-    )?)
+    )?;
+    agent.set_policy_metadata(
+        crate::policies::ACTIONS_KEY,
+        serde_json::to_string(&cfg.task.actions)?,
+    );
+    Ok(agent)
 }
 
 struct Logs {
@@ -251,11 +261,12 @@ impl Trainer {
         // Stand at the start of the episode in flight (replaying its actions on resume).
         let seed = episode_seed(self.cfg.seed, self.state.episode);
         let (mut obs, _) = self.env.reset(seed)?;
-        let mut stats = EpisodeStats::new(seed);
+        let budget = self.cfg.task.max_steps;
+        let mut stats = EpisodeStats::new(seed, budget);
         if resumed {
             for &a in &self.state.episode_actions {
                 let s = self.env.step(a as usize)?;
-                stats.record(s.reward, &s.info);
+                stats.record(s.reward, &s.info, s.truncated);
                 obs = s.obs;
             }
         } else {
@@ -291,7 +302,7 @@ impl Trainer {
                         .scalar("train/grad_norm", u.grad_norm, step, t)?;
                 }
             }
-            stats.record(s.reward, &s.info);
+            stats.record(s.reward, &s.info, s.truncated);
             self.state.episode_actions.push(action as u32);
             // 5. at the episode's end: log it and start the next one.
             if s.terminated || s.truncated {
@@ -305,7 +316,7 @@ impl Trainer {
                 self.state.loss_count = 0;
                 let seed = episode_seed(self.cfg.seed, self.state.episode);
                 obs = self.env.reset(seed)?.0;
-                stats = EpisodeStats::new(seed);
+                stats = EpisodeStats::new(seed, budget);
                 self.agent.observe_reset(obs.latest())?;
                 self.agent.reset_diagnostics();
             } else {
@@ -314,11 +325,12 @@ impl Trainer {
             if self.cfg.train.eval_every > 0 && step % self.cfg.train.eval_every == 0 {
                 let summary = self.evaluate(&mut eval_env)?;
                 bar.println(format!(
-                    "step {step}: eval return {:.2} ± {:.2}, tracking {:.2}, collisions {:.2}",
+                    "step {step}: eval follow rate {:.2}, return {:.2} ± {:.2}, collisions {:.2} (person {:.2})",
+                    summary.follow_rate,
                     summary.mean_return,
                     summary.std_return,
-                    summary.tracking_rate,
-                    summary.collision_rate
+                    summary.collision_rate,
+                    summary.person_collision_rate
                 ));
             }
             if step % self.cfg.train.checkpoint_every == 0 {
@@ -349,6 +361,7 @@ impl Trainer {
                 "steps_per_sec_this_session": (self.state.step - first_step) as f64 / elapsed.max(1e-9),
                 "final_eval": summary,
                 "best_eval_return": self.state.best_eval_return,
+                "best_eval_follow_rate": self.state.best_eval_follow_rate,
             });
             atomic_write(
                 &self.run_dir.join("summary.json"),
@@ -379,6 +392,8 @@ impl Trainer {
             episode_return: stats.episode_return,
             length: stats.length,
             collided: stats.collided as u8,
+            end: stats.end.as_str().to_string(),
+            follow_rate: stats.follow_rate(),
             tracking_rate: stats.tracking_rate(),
             mean_centring_error: stats.mean_centring_error(),
             mean_follow_distance: stats.mean_follow_distance(),
@@ -400,6 +415,7 @@ impl Trainer {
         ev.scalar("episode/return", row.episode_return as f32, row.step, t)?;
         ev.scalar("episode/length", row.length as f32, row.step, t)?;
         ev.scalar("episode/collided", row.collided as f32, row.step, t)?;
+        ev.scalar("episode/follow_rate", row.follow_rate as f32, row.step, t)?;
         ev.scalar(
             "episode/tracking_rate",
             row.tracking_rate as f32,
@@ -412,43 +428,37 @@ impl Trainer {
         Ok(())
     }
 
-    /// Greedy evaluation on the evaluation seeds; keeps the best policy.
+    /// Greedy evaluation on the evaluation seeds; keeps the best policy by
+    /// follow rate (the headline measure; return breaks ties). Return alone
+    /// would favour a follower that loses the person and cruises for the
+    /// search reward.
     fn evaluate(&mut self, eval_env: &mut Env) -> anyhow::Result<EvalSummary> {
         let t = &self.cfg.train;
         let mut greedy = Greedy(&self.agent);
-        let mut eps = Vec::new();
-        for i in 0..t.eval_episodes {
-            eps.push(run_episode(
-                eval_env,
-                &mut greedy,
-                t.eval_seed + i as u64,
-                |_, _, _| {},
-            )?);
-        }
-        let summary = EvalSummary::from_episodes("d3qn".into(), t.eval_seed, &eps);
+        let mut summary =
+            skyfollow_task::evaluate(eval_env, &mut greedy, t.eval_episodes, t.eval_seed, |_| {})?;
+        summary.policy = "d3qn".into();
         self.logs.evals.write(&summary)?;
         let (step, now) = (self.state.step, now_secs());
-        self.logs
-            .events
-            .scalar("eval/mean_return", summary.mean_return as f32, step, now)?;
-        self.logs.events.scalar(
-            "eval/tracking_rate",
-            summary.tracking_rate as f32,
-            step,
-            now,
-        )?;
-        self.logs.events.scalar(
-            "eval/collision_rate",
-            summary.collision_rate as f32,
-            step,
-            now,
-        )?;
-        if self
-            .state
-            .best_eval_return
-            .is_none_or(|b| summary.mean_return > b)
-        {
+        for (name, v) in [
+            ("eval/follow_rate", summary.follow_rate),
+            ("eval/mean_return", summary.mean_return),
+            ("eval/tracking_rate", summary.tracking_rate),
+            ("eval/collision_rate", summary.collision_rate),
+            ("eval/person_collision_rate", summary.person_collision_rate),
+        ] {
+            self.logs.events.scalar(name, v as f32, step, now)?;
+        }
+        let better = match (
+            self.state.best_eval_follow_rate,
+            self.state.best_eval_return,
+        ) {
+            (Some(f), Some(r)) => (summary.follow_rate, summary.mean_return) > (f, r),
+            _ => true,
+        };
+        if better {
             self.state.best_eval_return = Some(summary.mean_return);
+            self.state.best_eval_follow_rate = Some(summary.follow_rate);
             self.agent
                 .save_weights(&self.run_dir.join("best.safetensors"))?;
         }

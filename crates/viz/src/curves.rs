@@ -338,17 +338,17 @@ fn trim(s: String) -> String {
     }
 }
 
-/// Writes `curves.png` and `curves.svg` ([`CURVE_SIZE`]) into `dir`,
-/// creating it if needed.
-pub fn write_curves(plot: &CurvePlot, dir: &Path) -> Result<CurveFiles, PlotError> {
+/// Writes `STEM.png` and `STEM.svg` ([`CURVE_SIZE`]) into `dir`, creating
+/// it if needed.
+pub fn write_curves(plot: &CurvePlot, dir: &Path, stem: &str) -> Result<CurveFiles, PlotError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| PlotError::Io { path, source }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let files = CurveFiles {
-        png: dir.join("curves.png"),
-        svg: dir.join("curves.svg"),
+        png: dir.join(format!("{stem}.png")),
+        svg: dir.join(format!("{stem}.svg")),
     };
     let svg = plot.render_svg(CURVE_SIZE)?;
     std::fs::write(&files.svg, svg).map_err(io(&files.svg))?;
@@ -412,7 +412,7 @@ mod tests {
     fn curves_write_a_png_of_the_right_size_and_an_svg_with_every_label() {
         let dir = std::env::temp_dir().join(format!("skyfollow-viz-curves-{}", std::process::id()));
         let plot = example();
-        let files = write_curves(&plot, &dir).unwrap();
+        let files = write_curves(&plot, &dir, "curves").unwrap();
         let png = image::open(&files.png).unwrap();
         assert_eq!((png.width(), png.height()), CURVE_SIZE);
         let rgb = png.to_rgb8();

@@ -9,9 +9,15 @@ use std::path::PathBuf;
 /// `eval` and `record`, read into the same [`RunConfig`].
 #[derive(Args, Clone, Debug)]
 pub struct TaskArgs {
-    /// Run config (TOML); see `skyfollow config --print-defaults`.
+    /// Run config (TOML); see `skyfollow config --print-defaults`. Repeat to
+    /// layer files: each one's keys replace the earlier ones' (for example
+    /// `--config configs/follow-hallway.toml --config configs/actions-17.toml`).
     #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
+    pub config: Vec<PathBuf>,
+    /// Set one config key on top of the files, e.g. `--set task.max_steps=400`
+    /// (repeatable; the value is TOML).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// World name (simple, hallway, tiny) or world file; overrides the config.
     #[arg(long, value_name = "NAME|PATH")]
     pub world: Option<String>,
@@ -29,10 +35,7 @@ pub struct TaskArgs {
 impl TaskArgs {
     /// The config file (or the defaults) with the command-line overrides.
     pub fn resolve(&self) -> anyhow::Result<RunConfig> {
-        let mut cfg = match &self.config {
-            Some(p) => RunConfig::load(p)?,
-            None => RunConfig::default(),
-        };
+        let mut cfg = RunConfig::layered(&self.config, &self.set)?;
         if let Some(w) = &self.world {
             cfg.world = w.clone();
         }
@@ -44,11 +47,32 @@ impl TaskArgs {
     }
 
     /// [`Self::resolve`] for running `policy`: without `--config`, a policy
-    /// file's observation shape (from its metadata) replaces the default
-    /// one, so `eval --policy models/hallway.safetensors` works as it is.
+    /// file's observation shape and action table (from its metadata)
+    /// replace the defaults, so `eval --policy models/hallway.safetensors`
+    /// works as it is; with `--config`, an action table that differs from
+    /// the file's is an error.
     pub fn resolve_for_policy(&self, policy: &str) -> anyhow::Result<RunConfig> {
         let mut cfg = self.resolve()?;
-        if self.config.is_none() {
+        if let Some(actions) = skyfollow_train::policies::policy_actions(policy)? {
+            if actions != cfg.task.actions {
+                if !self.config.is_empty() {
+                    anyhow::bail!(
+                        "{policy} was trained with a {}-action table that differs from the \
+                         config's task.actions ({} actions): drop --config to use the file's, \
+                         or give the config it was trained with",
+                        actions.len(),
+                        cfg.task.actions.len()
+                    );
+                }
+                eprintln!(
+                    "note: the {}-action table {policy} was trained with",
+                    actions.len()
+                );
+                cfg.task.actions = actions;
+                cfg.validate()?;
+            }
+        }
+        if self.config.is_empty() {
             if let Some(shape) = skyfollow_train::policies::policy_obs_shape(policy)? {
                 let o = &cfg.task.observation;
                 if (o.stack, o.height, o.width) != (shape.frames, shape.height, shape.width) {

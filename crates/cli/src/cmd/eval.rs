@@ -24,6 +24,11 @@ pub struct EvalArgs {
     /// Print JSON instead of a table: one object per policy, one per line.
     #[arg(long)]
     pub json: bool,
+    /// Also show how each episode ended (person collision, world collision,
+    /// truncated), its follow rate and return: a table, or with `--json` an
+    /// `episodes` list in each policy's object.
+    #[arg(long)]
+    pub per_episode: bool,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
@@ -58,25 +63,75 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             let mut v = serde_json::to_value(summary)?;
             v["world"] = serde_json::Value::String(cfg.world.clone());
             v["detector"] = serde_json::Value::String(cfg.detector.kind.clone());
+            if a.per_episode {
+                v["episodes"] = episodes_json(summary);
+            }
             println!("{}", serde_json::to_string(&v)?);
         }
     } else {
         println!("{}", comparison_table(&cfg.world, &summaries));
+        if a.per_episode {
+            for s in &summaries {
+                println!("{}", episode_table(s));
+            }
+        }
     }
     Ok(())
 }
 
+/// Each episode of `s` as JSON objects (seed, end, follow rate, ...).
+fn episodes_json(s: &EvalSummary) -> serde_json::Value {
+    s.per_episode
+        .iter()
+        .map(|e| {
+            serde_json::json!({
+                "seed": e.seed,
+                "end": e.end.as_str(),
+                "follow_rate": e.follow_rate(),
+                "length": e.length,
+                "return": e.episode_return,
+                "tracked_steps": e.tracked_steps,
+            })
+        })
+        .collect()
+}
+
+/// How each episode of `s` ended, one line per episode.
+pub fn episode_table(s: &EvalSummary) -> String {
+    let mut out = format!(
+        "{}\n{:>12} {:>18} {:>12} {:>8} {:>10}\n",
+        s.policy, "seed", "end", "follow_rate", "length", "return"
+    );
+    for e in &s.per_episode {
+        out += &format!(
+            "{:>12} {:>18} {:>12.3} {:>8} {:>10.2}\n",
+            e.seed,
+            e.end.as_str(),
+            e.follow_rate(),
+            e.length,
+            e.episode_return
+        );
+    }
+    out
+}
+
 /// Evaluation summaries side by side, one column per policy.
 pub fn comparison_table(world: &str, rows: &[EvalSummary]) -> String {
-    let fields: [(&str, &dyn Fn(&EvalSummary) -> String); 8] = [
+    let fields: [(&str, &dyn Fn(&EvalSummary) -> String); 9] = [
         ("policy", &|s| {
             s.policy.rsplit('/').next().unwrap_or(&s.policy).to_string()
         }),
+        ("follow_rate", &|s| format!("{:.3}", s.follow_rate)),
         ("mean_return", &|s| {
             format!("{:.2} ± {:.2}", s.mean_return, s.std_return)
         }),
         ("mean_length (steps)", &|s| format!("{:.1}", s.mean_length)),
-        ("collision_rate", &|s| format!("{:.3}", s.collision_rate)),
+        ("collisions (person/world)", &|s| {
+            format!(
+                "{:.2} ({:.2}/{:.2})",
+                s.collision_rate, s.person_collision_rate, s.world_collision_rate
+            )
+        }),
         ("tracking_rate", &|s| format!("{:.3}", s.tracking_rate)),
         ("mean_centring_error", &|s| {
             format!("{:.3}", s.mean_centring_error)

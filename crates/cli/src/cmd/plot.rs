@@ -3,9 +3,10 @@
 use super::common::TaskArgs;
 use clap::Args;
 use skyfollow_train::compare::{
-    find_runs, group, load_run, markdown_table, plan, summarize, train_all, write_summary_csv,
-    SummaryOptions,
+    find_runs, group, load_run, markdown_differences, markdown_table, plan, summarize, train_all,
+    write_summary_csv, SummaryOptions,
 };
+use skyfollow_train::curves::Curve;
 use skyfollow_viz::{write_curves, CurvePlot, Series};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -43,6 +44,9 @@ pub struct CompareArgs {
     /// Runs trained at once.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
+    /// Worker threads per run (default: the cores divided by --jobs, at least 1).
+    #[arg(long)]
+    pub threads_per_job: Option<usize>,
     /// Output folder (runs go under OUT/runs/).
     #[arg(long)]
     pub out: PathBuf,
@@ -101,10 +105,23 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<()> {
     bar.set_style(indicatif::ProgressStyle::with_template(
         "{bar:30} {pos}/{len} runs | {elapsed} | ETA {eta} | {msg}",
     )?);
-    train_all(&cfg, &runs, a.jobs, Some(&interrupt), &|r, _, _| {
-        bar.inc(1);
-        bar.set_message(format!("{} seed {} done", r.strategy, r.seed));
-    })?;
+    let threads = a
+        .threads_per_job
+        .unwrap_or_else(|| skyfollow_train::compare::threads_per_job(a.jobs));
+    if threads == 0 {
+        anyhow::bail!("--threads-per-job 0: expected at least 1 thread");
+    }
+    train_all(
+        &cfg,
+        &runs,
+        a.jobs,
+        threads,
+        Some(&interrupt),
+        &|r, _, _| {
+            bar.inc(1);
+            bar.set_message(format!("{} seed {} done", r.strategy, r.seed));
+        },
+    )?;
     bar.finish_and_clear();
     if interrupt.load(std::sync::atomic::Ordering::Relaxed) {
         println!("interrupted: run the same command again to continue");
@@ -139,15 +156,16 @@ fn write_outputs(
         .collect::<anyhow::Result<Vec<_>>>()?;
     let groups = group(data);
     let seeds = groups.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
-    let (curves, rows, threshold) = summarize(&groups, opts);
-    let plot = CurvePlot {
-        title: "Cumulative reward per episode".into(),
-        subtitle: format!(
-            "{seeds} seed(s) per strategy: mean and 95% bootstrap band, moving average over {} episodes",
-            opts.window
-        ),
+    let summary = summarize(&groups, opts);
+    let subtitle = format!(
+        "{seeds} seed(s) per strategy: mean and 95% bootstrap band, moving average over {} episodes",
+        opts.window
+    );
+    let plot = |title: &str, y_label: &str, curves: &[Curve]| CurvePlot {
+        title: title.into(),
+        subtitle: subtitle.clone(),
         x_label: "environment steps".into(),
-        y_label: "episode return".into(),
+        y_label: y_label.into(),
         series: curves
             .iter()
             .map(|c| Series {
@@ -159,23 +177,46 @@ fn write_outputs(
             })
             .collect(),
     };
-    let files = write_curves(&plot, out)?;
-    write_summary_csv(&out.join("summary.csv"), &rows)?;
-    let table = markdown_table(&rows, threshold);
+    let files = write_curves(
+        &plot(
+            "Cumulative reward per episode",
+            "episode return",
+            &summary.return_curves,
+        ),
+        out,
+        "curves",
+    )?;
+    let follow_files = write_curves(
+        &plot(
+            "Follow rate per episode (detected steps / step budget)",
+            "follow rate",
+            &summary.follow_curves,
+        ),
+        out,
+        "curves-follow",
+    )?;
+    write_summary_csv(&out.join("summary.csv"), &summary.rows)?;
+    let table = markdown_table(&summary.rows, summary.threshold);
+    let diffs = markdown_differences(&summary.differences);
     if let Some((cmdline, world)) = command {
         let md = format!(
-            "# Exploration comparison: {world}\n\n![learning curves](curves.png)\n\n{table}\n\
-             Final return: mean episode return over the last 10% of training steps. AUC: mean height of the \
-             smoothed curve over the run. Eval: greedy evaluation at the end of each run. ± is the standard \
-             deviation over seeds.\n\nProduced by:\n\n```sh\n{cmdline}\n```\n\nskyfollow {}\n",
+            "# Exploration comparison: {world}\n\n![learning curves](curves.png)\n\n\
+             ![follow-rate curves](curves-follow.png)\n\n{table}\n\
+             Eval follow rate: greedy evaluation at the end of each run, detected steps over the episode budget \
+             (a collision forfeits the rest). Final return / follow rate: mean over the training episodes in the \
+             last 10% of steps. AUC: mean height of the smoothed return curve over the run. [95% CI]: bootstrap \
+             interval of the mean over seeds; ± is the standard deviation over seeds.\n\n\
+             Each strategy minus {}, bootstrap over seeds:\n\n{diffs}\nProduced by:\n\n```sh\n{cmdline}\n```\n\nskyfollow {}\n",
+            summary.rows.first().map_or("", |r| r.strategy.as_str()),
             env!("CARGO_PKG_VERSION")
         );
         std::fs::write(out.join("compare.md"), md)?;
     }
     Ok(format!(
-        "{table}\nwrote {}, {}, {}\n",
+        "{table}\n{diffs}\nwrote {}, {}, {}, {}\n",
         files.png.display(),
         files.svg.display(),
+        follow_files.png.display(),
         out.join("summary.csv").display()
     ))
 }

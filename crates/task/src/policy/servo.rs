@@ -5,8 +5,10 @@
 //! (the newest frame of the observation). It yaws toward the box centre,
 //! climbs or descends toward it, slows down when the box is large or the
 //! depth ahead is near, and when the person is lost it turns toward the side
-//! where it last saw them. The wanted command is then snapped to the nearest
-//! action of the table.
+//! where it last saw them. When the table has backward actions (the 17-action
+//! table), it backs away from a person about to walk into it and holds
+//! still near them, instead of turning away. The wanted command is then
+//! snapped to the nearest action of the table.
 
 use super::Policy;
 use crate::env::StepInfo;
@@ -32,6 +34,10 @@ pub struct ServoConfig {
     pub far_box_height: f32,
     /// Depth (m) ahead under which it creeps and turns away.
     pub obstacle_distance: f32,
+    /// When the person is about to walk into the drone and the table has an
+    /// action that climbs in place, climb over them instead of backing away
+    /// or turning (the Hallway is 3 m high, the person 1.75 m).
+    pub pass_over: bool,
 }
 
 impl Default for ServoConfig {
@@ -43,6 +49,7 @@ impl Default for ServoConfig {
             near_box_height: 0.45,
             far_box_height: 0.3,
             obstacle_distance: 1.5,
+            pass_over: false,
         }
     }
 }
@@ -53,16 +60,26 @@ pub struct ServoPolicy {
     d_max: f32,
     /// +1 if the person was last seen right of centre, -1 if left.
     last_side: f32,
+    /// The table has an action with a negative forward speed.
+    can_back: bool,
+    /// The table has an action that climbs without moving forward.
+    can_climb_in_place: bool,
 }
 
 impl ServoPolicy {
     /// `commands`: the action table; `d_max`: the depth that maps to 1.0.
     pub fn new(cfg: ServoConfig, commands: Vec<VelocityCommand>, d_max: f32) -> Self {
+        let can_back = commands.iter().any(|c| c.forward < 0.0);
+        let can_climb_in_place = commands
+            .iter()
+            .any(|c| c.forward == 0.0 && c.vertical < 0.0);
         Self {
             cfg,
             commands,
             d_max,
             last_side: 1.0,
+            can_back,
+            can_climb_in_place,
         }
     }
 
@@ -125,10 +142,25 @@ impl Policy for ServoPolicy {
                 let (ex, ey) = (cx - 0.5, cy - 0.5);
                 self.last_side = if ex >= 0.0 { 1.0 } else { -1.0 };
                 let box_h = d.bbox[3] - d.bbox[1];
-                // Every action moves forward, so the drone cannot hold still:
-                // close to the person it weaves at the slowest speed, and
-                // when the person is about to walk into it, it turns away.
-                let (forward, yaw) = if box_h > c.too_close_box_height {
+                let steer = (c.yaw_gain * ex).clamp(-30.0, 30.0);
+                if c.pass_over && self.can_climb_in_place && box_h > c.too_close_box_height {
+                    return self.nearest_action(VelocityCommand {
+                        forward: 0.0,
+                        vertical: -0.5,
+                        yaw_rate: 0.0,
+                    });
+                }
+                // With backward actions: back away from a person about to
+                // walk into the drone, hold still near them, keep them centred.
+                // Without (the article's table every action moves forward, so
+                // the drone cannot hold still): close to the person it weaves
+                // at the slowest speed, and when the person is about to walk
+                // into it, it turns away.
+                let (forward, yaw) = if self.can_back && box_h > c.too_close_box_height {
+                    (-1.0, steer)
+                } else if self.can_back && box_h > c.near_box_height {
+                    (0.0, steer)
+                } else if box_h > c.too_close_box_height {
                     let away = if ex.abs() < 0.05 {
                         open_side
                     } else {
@@ -138,9 +170,9 @@ impl Policy for ServoPolicy {
                 } else if box_h > c.near_box_height || ahead < c.obstacle_distance {
                     (0.25, 60.0 * self.last_side)
                 } else if box_h > c.far_box_height {
-                    (1.0, (c.yaw_gain * ex).clamp(-30.0, 30.0))
+                    (1.0, steer)
                 } else {
-                    (2.0, (c.yaw_gain * ex).clamp(-30.0, 30.0))
+                    (2.0, steer)
                 };
                 // The box centre sits at the person's waist; steer altitude
                 // only for large offsets so the drone does not sink to it.
