@@ -3,7 +3,7 @@
 # reward vs the reward with the keep-distance and lost-person terms, then
 # what the first cells suggested (the 8 actions plus hover/climb/descend in
 # place without the backward ones; a collision penalty of -50), 3 seeds per
-# cell, the same budget per cell (configs/follow-hallway.toml: 60,000
+# cell, the same budget per cell (configs/follow.toml: 60,000
 # steps at 42x42). Each run trains with one worker thread, two runs at a time
 # (on 2 cores that does more updates than one two-thread run), then its
 # best.safetensors is evaluated on the 20 fixed episodes (seeds 1000..1019,
@@ -24,14 +24,14 @@ shaped="--set task.reward.distance_weight=0.5 --set task.reward.lost_penalty=1.0
 a=(1,0,0 2,0,0 1,0,-30 1,0,30 0.25,0,-60 0.25,0,60 1,-0.5,0 1,0.5,0 0,0,0 0,-0.5,0 0,0.5,0)
 hover="--set task.actions=[$(for x in "${a[@]}"; do IFS=, read -r f v y <<< "$x"; printf '{forward=%s,vertical=%s,yaw_rate_deg=%s},' "$f" "$v" "$y"; done)]"
 declare -A cells=(
-  [a8-article]="--config configs/follow-hallway.toml"
-  [a8-shaped]="--config configs/follow-hallway.toml $shaped"
-  [a17-article]="--config configs/follow-hallway.toml --config configs/actions-17.toml"
-  [a17-shaped]="--config configs/follow-hallway.toml --config configs/actions-17.toml $shaped"
-  [a11-shaped]="--config configs/follow-hallway.toml $hover $shaped"
-  [a11-shaped-c50]="--config configs/follow-hallway.toml $hover $shaped --set task.reward.collision=-50"
-  [a17-shaped-c50]="--config configs/follow-hallway.toml --config configs/actions-17.toml $shaped --set task.reward.collision=-50"
-  [a17-close]="--config configs/follow-hallway.toml --config configs/actions-17.toml --set task.reward.distance_weight=1.0 --set task.reward.target_box_height=0.7 --set task.reward.lost_penalty=1.0"
+  [a8-article]="--config configs/follow.toml"
+  [a8-shaped]="--config configs/follow.toml $shaped"
+  [a17-article]="--config configs/follow.toml --config configs/actions-17.toml"
+  [a17-shaped]="--config configs/follow.toml --config configs/actions-17.toml $shaped"
+  [a11-shaped]="--config configs/follow.toml $hover $shaped"
+  [a11-shaped-c50]="--config configs/follow.toml $hover $shaped --set task.reward.collision=-50"
+  [a17-shaped-c50]="--config configs/follow.toml --config configs/actions-17.toml $shaped --set task.reward.collision=-50"
+  [a17-close]="--config configs/follow.toml --config configs/actions-17.toml --set task.reward.distance_weight=1.0 --set task.reward.target_box_height=0.7 --set task.reward.lost_penalty=1.0"
 )
 run_one() {  # cell seed
   local dir="$out/$1/s$2"

@@ -532,11 +532,11 @@ fn now_secs() -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over
-/// `path`: readers see the old file or the new one, never half of one.
+/// Writes `bytes` to a temporary file beside `path`, synced to disk, then
+/// renames it over `path`: readers see the old file or the new one, never
+/// half of one, even after a power cut (the agent's checkpoint writer).
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp-write");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    use std::io::Write;
+    skyfollow_agent::io::write_atomic(path, |w| Ok(w.write_all(bytes)?))
+        .with_context(|| format!("cannot write {}", path.display()))
 }

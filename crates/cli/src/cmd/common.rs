@@ -11,7 +11,7 @@ use std::path::PathBuf;
 pub struct TaskArgs {
     /// Run config (TOML); see `skyfollow config --print-defaults`. Repeat to
     /// layer files: each one's keys replace the earlier ones' (for example
-    /// `--config configs/follow-hallway.toml --config configs/actions-17.toml`).
+    /// `--config configs/follow.toml --config configs/actions-17.toml`).
     #[arg(long, value_name = "FILE")]
     pub config: Vec<PathBuf>,
     /// Set one config key on top of the files, e.g. `--set task.max_steps=400`
