@@ -290,10 +290,24 @@ fn bf16_against_f32(
     (b, batch)
 }
 
+/// Whether the AMX-BF16 tests can run here. Without AMX they are skipped,
+/// unless `SKYFOLLOW_REQUIRE_AMX=1` (CI sets it where the CPU has AMX), which
+/// makes a missing AMX unit a failure instead of a silent pass.
+fn amx_here() -> bool {
+    if crate::fused::amx::available() {
+        return true;
+    }
+    assert!(
+        std::env::var("SKYFOLLOW_REQUIRE_AMX").as_deref() != Ok("1"),
+        "SKYFOLLOW_REQUIRE_AMX=1 but this CPU (or kernel) gives no AMX-BF16"
+    );
+    eprintln!("no AMX-BF16 here: skipped (set SKYFOLLOW_REQUIRE_AMX=1 to fail instead)");
+    false
+}
+
 #[test]
 fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
-    if !crate::fused::amx::available() {
-        eprintln!("no AMX-BF16 here: skipped");
+    if !amx_here() {
         return;
     }
     let shape = ObsShape {
@@ -311,8 +325,7 @@ fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
 
 #[test]
 fn bf16_gradients_follow_f32_at_84x84_and_batch_1() {
-    if !crate::fused::amx::available() {
-        eprintln!("no AMX-BF16 here: skipped");
+    if !amx_here() {
         return;
     }
     // The full-size network (conv1 chunks, every tile edge) and a batch of
