@@ -39,6 +39,9 @@ enum Command {
     Serve(cmd::serve::ServeArgs),
     /// Find people in PNG/JPEG pictures and draw the boxes.
     Detect(cmd::detect::DetectArgs),
+    /// Generated worlds: write world files from the world generator.
+    #[command(subcommand)]
+    Worlds(cmd::worlds::WorldsCommand),
     /// Fetch and list model files (the only command that downloads).
     #[command(subcommand)]
     Models(cmd::models::ModelsCommand),
@@ -58,6 +61,7 @@ fn main() {
         Command::Serve(a) => cmd::serve::run(a),
         Command::Detect(a) => cmd::detect::run(a),
         Command::Models(c) => cmd::models::run(c),
+        Command::Worlds(c) => cmd::worlds::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

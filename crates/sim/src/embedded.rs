@@ -10,7 +10,8 @@ use crate::config::SimConfig;
 use crate::drone::{Drone, FlightModel};
 use crate::geometry::{Shape, Sphere};
 use crate::person::{Part, Person};
-use crate::world::World;
+use crate::world::generate::generate_world;
+use crate::world::{World, WorldSource, WorldsConfig};
 use glam::{Vec2, Vec3};
 use parry3d::math::Pose as PPose;
 use parry3d::shape::SharedShape;
@@ -27,6 +28,10 @@ pub struct SceneObject {
 /// The embedded simulator backend.
 pub struct EmbeddedSim {
     world: World,
+    /// Generated worlds: where `reset(seed)` draws the episode's world from.
+    source: Option<WorldsConfig>,
+    /// The world seed of the world in place (generated worlds only).
+    world_seed: Option<u64>,
     config: SimConfig,
     model: FlightModel,
     camera: Camera,
@@ -59,34 +64,7 @@ impl EmbeddedSim {
             height: config.height,
             fov_h: config.fov_deg.to_radians(),
         };
-        let mut items = Vec::new();
-        let mat = |o: usize| &world.materials[world.objects[o].material];
-        for (o, z) in [(world.floor, 0.0), (world.ceiling, -world.size.z)] {
-            let m = mat(o);
-            items.push(SceneItem {
-                geom: Geom::Plane { z },
-                seg: world.objects[o].segmentation_id,
-                color: m.color,
-                checker: m.checker,
-            });
-        }
-        for b in &world.boxes {
-            let m = mat(b.object);
-            items.push(SceneItem {
-                geom: Geom::Solid(Shape::Box(b.shape)),
-                seg: world.objects[b.object].segmentation_id,
-                color: m.color,
-                checker: m.checker,
-            });
-        }
-        let static_items = items.len();
-        let compound = SharedShape::compound(
-            world
-                .boxes
-                .iter()
-                .map(|b| Shape::Box(b.shape).to_parry())
-                .collect(),
-        );
+        let (items, static_items, compound) = static_scene(&world);
         let person = Person::new(&world, 0);
         let mut sim = EmbeddedSim {
             model: FlightModel::from_config(&config),
@@ -104,16 +82,53 @@ impl EmbeddedSim {
             world_margin: 0.0,
             person_margin: 0.0,
             world,
+            source: None,
+            world_seed: None,
             config,
         };
         sim.reset(0)?;
         Ok(sim)
     }
 
-    /// Loads a world by name or path and builds a simulator with `config`.
+    /// A simulator whose worlds come from `source`: a generated source
+    /// builds the world of each episode's seed at `reset`.
+    pub fn from_source(source: WorldSource, config: SimConfig) -> SimResult<EmbeddedSim> {
+        match source {
+            WorldSource::Fixed(w) => EmbeddedSim::new(*w, config),
+            WorldSource::Generated(worlds) => {
+                let seed = worlds.world_seed(0);
+                let w = generate_world(seed, &worlds.generator)
+                    .map_err(|e| SimError::World(e.to_string()))?;
+                let mut sim = EmbeddedSim::new(w, config)?;
+                sim.source = Some(worlds);
+                sim.world_seed = Some(seed);
+                Ok(sim)
+            }
+        }
+    }
+
+    /// Loads a world by name or path (or `generated`, with the default
+    /// `[worlds]`) and builds a simulator with `config`.
     pub fn load(world: &str, config: SimConfig) -> SimResult<EmbeddedSim> {
-        let w = World::load(world).map_err(|e| SimError::World(e.to_string()))?;
-        EmbeddedSim::new(w, config)
+        let source = WorldSource::from_spec(world, &WorldsConfig::default())
+            .map_err(|e| SimError::World(e.to_string()))?;
+        EmbeddedSim::from_source(source, config)
+    }
+
+    /// The world seed of the current world, for generated worlds.
+    pub fn world_seed(&self) -> Option<u64> {
+        self.world_seed
+    }
+
+    /// Puts `world` in place of the current one (the next `reset` places the
+    /// person and the drone in it).
+    fn set_world(&mut self, world: World) {
+        let (items, static_items, compound) = static_scene(&world);
+        self.items = items;
+        self.static_items = static_items;
+        self.compound = compound;
+        self.person = Person::new(&world, 0);
+        self.world = world;
     }
 
     pub fn world(&self) -> &World {
@@ -398,8 +413,51 @@ impl EmbeddedSim {
     }
 }
 
+/// The camera's static items (floor, ceiling, boxes) and the boxes as one
+/// parry compound (its BVH serves large worlds).
+fn static_scene(world: &World) -> (Vec<SceneItem>, usize, SharedShape) {
+    let mut items = Vec::new();
+    let mat = |o: usize| &world.materials[world.objects[o].material];
+    for (o, z) in [(world.floor, 0.0), (world.ceiling, -world.size.z)] {
+        let m = mat(o);
+        items.push(SceneItem {
+            geom: Geom::Plane { z },
+            seg: world.objects[o].segmentation_id,
+            color: m.color,
+            checker: m.checker,
+        });
+    }
+    for b in &world.boxes {
+        let m = mat(b.object);
+        items.push(SceneItem {
+            geom: Geom::Solid(Shape::Box(b.shape)),
+            seg: world.objects[b.object].segmentation_id,
+            color: m.color,
+            checker: m.checker,
+        });
+    }
+    let static_items = items.len();
+    let compound = SharedShape::compound(
+        world
+            .boxes
+            .iter()
+            .map(|b| Shape::Box(b.shape).to_parry())
+            .collect(),
+    );
+    (items, static_items, compound)
+}
+
 impl Simulator for EmbeddedSim {
     fn reset(&mut self, seed: u64) -> SimResult<()> {
+        if let Some(worlds) = &self.source {
+            let ws = worlds.world_seed(seed);
+            if self.world_seed != Some(ws) {
+                let world = generate_world(ws, &worlds.generator)
+                    .map_err(|e| SimError::World(e.to_string()))?;
+                self.set_world(world);
+                self.world_seed = Some(ws);
+            }
+        }
         // A person start with a clear spawn point behind it; seeds whose
         // first draw has none move on deterministically.
         for attempt in 0..64u64 {

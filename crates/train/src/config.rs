@@ -11,6 +11,7 @@ use std::path::Path;
 
 pub use skyfollow_agent::AgentConfig;
 pub use skyfollow_airsim::AirSimConfig;
+pub use skyfollow_sim::world::{GeneratorConfig, WorldsConfig};
 pub use skyfollow_sim::SimConfig;
 use skyfollow_task::policy::ServoConfig;
 pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
@@ -22,10 +23,13 @@ pub const DEFAULTS_TOML: &str = include_str!("../../../configs/defaults.toml");
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// World name (`simple`, `hallway`, `tiny`) or path to a world file.
+    /// World name (`simple`, `hallway`, `tiny`), path to a world file, or
+    /// `generated` (a generated world per episode, drawn from `[worlds]`).
     pub world: String,
     /// Seed of the run: network init, replay sampling, exploration, episodes.
     pub seed: u64,
+    /// The generated worlds of `world = "generated"`.
+    pub worlds: WorldsConfig,
     pub sim: SimConfig,
     pub task: TaskConfig,
     pub detector: DetectorConfig,
@@ -41,6 +45,7 @@ impl Default for RunConfig {
         Self {
             world: "simple".into(),
             seed: 0,
+            worlds: WorldsConfig::default(),
             sim: SimConfig::default(),
             task: TaskConfig::default(),
             detector: DetectorConfig::default(),
@@ -132,6 +137,7 @@ impl RunConfig {
             .validate()
             .map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
         self.task.validate()?;
+        self.worlds.validate()?;
         self.agent
             .validate()
             .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
@@ -226,6 +232,24 @@ mod tests {
             .unwrap_err()
         );
         assert!(e.contains("task.actions[0].forward"), "{e}");
+    }
+
+    #[test]
+    fn bad_worlds_values_are_named() {
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml(
+                "[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n",
+                "x.toml"
+            )
+            .unwrap_err()
+        );
+        assert!(e.contains("worlds.generator.corridor_width"), "{e}");
+        let e = format!(
+            "{:#}",
+            RunConfig::from_toml("[worlds]\nseeds = [5, 2]\n", "x.toml").unwrap_err()
+        );
+        assert!(e.contains("worlds.seeds"), "{e}");
     }
 
     #[test]

@@ -21,7 +21,7 @@
 
 use crate::config::RunConfig;
 use crate::metrics::{CsvLog, EpisodeRow, METRICS_HEADER};
-use crate::setup::{build_env, Backend, Env};
+use crate::setup::{build_env, build_eval_env, Backend, Env};
 use crate::tensorboard::EventWriter;
 use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -235,7 +235,7 @@ impl Trainer {
     fn run(mut self, opts: TrainOptions, resumed: bool) -> anyhow::Result<TrainOutcome> {
         let total = self.cfg.train.total_steps;
         let stop_at = opts.stop_at.unwrap_or(total).min(total);
-        let mut eval_env = build_env(&self.cfg, &opts.backend)?;
+        let mut eval_env = build_eval_env(&self.cfg, &opts.backend)?;
         let bar = progress_bar(opts.progress, total, self.state.step);
         let mut recent: VecDeque<f64> =
             crate::metrics::read_metrics(&self.run_dir.join("metrics.csv"))

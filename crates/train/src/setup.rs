@@ -6,6 +6,7 @@
 use crate::config::RunConfig;
 use anyhow::{bail, Context};
 use skyfollow_airsim::{AirSimConfig, AirSimDetector, AirSimSim};
+use skyfollow_sim::world::WorldSource;
 use skyfollow_sim::{EmbeddedSim, Simulator};
 use skyfollow_task::{Detector, FollowEnv, GroundTruthDetector};
 
@@ -31,7 +32,7 @@ pub enum Backend {
 pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
     match backend {
         Backend::Embedded => {
-            let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone())
+            let sim = EmbeddedSim::from_source(world_source(cfg)?, cfg.sim.clone())
                 .with_context(|| format!("world {:?}", cfg.world))?;
             Ok(Box::new(sim))
         }
@@ -43,6 +44,13 @@ pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
             Ok(Box::new(AirSimSim::connect(&cfg)?))
         }
     }
+}
+
+/// Where the embedded simulator of `cfg` takes its worlds from: the named
+/// world, or the generated worlds of `[worlds]`.
+pub fn world_source(cfg: &RunConfig) -> anyhow::Result<WorldSource> {
+    WorldSource::from_spec(&cfg.world, &cfg.worlds)
+        .with_context(|| format!("world {:?}", cfg.world))
 }
 
 /// The detector of `cfg`.
@@ -65,4 +73,12 @@ pub fn build_env(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<Env> {
     let sim = build_sim(cfg, backend)?;
     let detector = build_detector(cfg, backend)?;
     Ok(FollowEnv::new(sim, detector, cfg.task.clone())?)
+}
+
+/// The Env the trainer evaluates on: generated worlds come from
+/// `worlds.eval_seeds` (validation worlds) instead of the training seeds.
+pub fn build_eval_env(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<Env> {
+    let mut eval = cfg.clone();
+    eval.worlds = cfg.worlds.for_evaluation();
+    build_env(&eval, backend)
 }

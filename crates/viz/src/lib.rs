@@ -36,3 +36,6 @@ pub use episode::record_episode;
 
 pub mod annotate;
 pub mod image_io;
+pub mod sheet;
+
+pub use sheet::contact_sheet;

@@ -12,9 +12,15 @@ pub struct TaskArgs {
     /// Run config (TOML); see `skyfollow config --print-defaults`.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// World name (simple, hallway, tiny) or world file; overrides the config.
+    /// World name (simple, hallway, tiny), world file, or `generated` (a
+    /// generated world per episode, from the config's [worlds]); overrides
+    /// the config.
     #[arg(long, value_name = "NAME|PATH")]
     pub world: Option<String>,
+    /// Generated worlds: play world seeds A..B (B excluded), e.g. held-out
+    /// test worlds; sets `worlds.seeds`. Needs `--world generated`.
+    #[arg(long, value_name = "A..B")]
+    pub world_seeds: Option<String>,
     /// Person detector: ground-truth, ssdlite or airsim-detections; overrides the config.
     #[arg(long)]
     pub detector: Option<String>,
@@ -38,6 +44,15 @@ impl TaskArgs {
         }
         if let Some(d) = &self.detector {
             cfg.detector.kind = d.clone();
+        }
+        if let Some(s) = &self.world_seeds {
+            if cfg.world != skyfollow_sim::world::GENERATED {
+                anyhow::bail!(
+                    "--world-seeds {s}: needs generated worlds (--world generated), but the world is {:?}",
+                    cfg.world
+                );
+            }
+            cfg.worlds.seeds = super::worlds::parse_seed_range(s)?;
         }
         cfg.validate()?;
         Ok(cfg)

@@ -15,19 +15,23 @@ pub struct EvalArgs {
     pub policy: Vec<String>,
     #[command(flatten)]
     pub task: TaskArgs,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: usize,
+    /// Episodes to run (default 20; with --world-seeds A..B, B - A: one per world).
+    #[arg(long)]
+    pub episodes: Option<usize>,
     /// Seed of the first episode (episode i uses seed + i).
     #[arg(long, default_value_t = 1000)]
     pub seed: u64,
     /// Print JSON instead of a table: one object per policy, one per line.
     #[arg(long)]
     pub json: bool,
+    /// Also write one CSV row per episode and policy, with the world it
+    /// played (its world seed for generated worlds).
+    #[arg(long, value_name = "FILE")]
+    pub per_world: Option<std::path::PathBuf>,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
-    if a.episodes == 0 {
+    if a.episodes == Some(0) {
         anyhow::bail!("--episodes 0: expected at least 1 episode");
     }
     // Without --config, the first policy file sets the observation shape.
@@ -38,20 +42,30 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         .unwrap_or(&a.policy[0]);
     let cfg = a.task.resolve_for_policy(shape_from)?;
     let backend = a.task.backend(&cfg)?;
+    let [first, end] = cfg.worlds.seeds;
+    let episodes = a.episodes.unwrap_or(match &a.task.world_seeds {
+        Some(_) => (end - first) as usize,
+        None => 20,
+    });
+    let mut per_world = Vec::new();
     let mut summaries = Vec::new();
     for spec in &a.policy {
         let mut env = build_env(&cfg, &backend)?;
         let mut policy = build_policy(spec, &cfg, &env)?;
-        let bar = ProgressBar::new(a.episodes as u64);
+        let bar = ProgressBar::new(episodes as u64);
         bar.set_style(ProgressStyle::with_template(
             "{bar:30} {pos}/{len} episodes | ETA {eta} | {msg}",
         )?);
-        let summary = evaluate(&mut env, &mut policy, a.episodes, a.seed, |e| {
+        let summary = evaluate(&mut env, &mut policy, episodes, a.seed, |e| {
+            per_world.push((spec.clone(), e.clone()));
             bar.inc(1);
             bar.set_message(format!("{spec}: last return {:.2}", e.episode_return));
         })?;
         bar.finish_and_clear();
         summaries.push(summary);
+    }
+    if let Some(path) = &a.per_world {
+        super::worlds::write_per_world(path, &cfg, &per_world)?;
     }
     if a.json {
         for summary in &summaries {

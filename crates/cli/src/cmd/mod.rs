@@ -12,3 +12,4 @@ pub mod preview;
 pub mod record;
 pub mod serve;
 pub mod train;
+pub mod worlds;

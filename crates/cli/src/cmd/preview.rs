@@ -9,7 +9,9 @@ use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct PreviewArgs {
-    /// A built-in world (simple, hallway, tiny) or the path of a world file.
+    /// A built-in world (simple, hallway, tiny), the path of a world file,
+    /// or `generated` (the generated world episode --seed plays under the
+    /// default [worlds]; `skyfollow worlds generate` writes it as a file).
     #[arg(long, default_value = "simple")]
     pub world: String,
     /// Episode seed: where the person starts, its speed and pauses.

@@ -3,7 +3,6 @@
 
 use super::common::TaskArgs;
 use clap::Args;
-use skyfollow_sim::World;
 use skyfollow_train::policies::build_policy;
 use skyfollow_train::setup::build_env;
 use skyfollow_viz::{record_episode, world_map, write_gif, RecordStyle};
@@ -39,7 +38,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
     if backend != skyfollow_train::setup::Backend::Embedded {
         anyhow::bail!("record draws the embedded world's map: use --backend embedded");
     }
-    let world = World::load(&cfg.world)?;
+    let world = skyfollow_train::setup::world_source(&cfg)?.world_for(a.seed)?;
     let mut env = build_env(&cfg, &backend)?;
     let camera = skyfollow_sim::Simulator::camera(env.sim());
     let mut policy = build_policy(&a.policy, &cfg, &env)?;

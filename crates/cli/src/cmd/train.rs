@@ -5,7 +5,7 @@ use super::eval::comparison_table;
 use clap::Args;
 use skyfollow_task::evaluate;
 use skyfollow_train::policies::build_policy;
-use skyfollow_train::setup::build_env;
+use skyfollow_train::setup::build_eval_env;
 use skyfollow_train::{resume, start, TrainOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,7 +28,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "world", "explore", "steps", "seed", "run_dir"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "world", "world_seeds", "explore", "steps", "seed", "run_dir"])]
     pub resume: Option<PathBuf>,
     /// Stop with a checkpoint at this step (resume later with --resume).
     #[arg(long, hide = true)]
@@ -105,7 +105,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             );
             let mut rows = vec![s.clone()];
             for name in ["servo", "random"] {
-                let mut env = build_env(&cfg, &backend)?;
+                let mut env = build_eval_env(&cfg, &backend)?;
                 let mut p = build_policy(name, &cfg, &env)?;
                 rows.push(evaluate(
                     &mut env,

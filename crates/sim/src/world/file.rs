@@ -2,12 +2,13 @@
 //!
 //! Every table rejects unknown keys, so a typo is an error naming the key
 //! rather than a silently ignored setting. Heights here are positive metres
-//! above the floor; [`super::World`] converts them to NED.
+//! above the floor; [`super::World`] converts them to NED. The structs also
+//! serialise, so the world generator writes the format the loader reads.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldFile {
     /// The name the world is addressed by (`--world NAME`).
@@ -29,7 +30,7 @@ pub struct WorldFile {
 
 /// The enclosing room: floor at height 0, four walls, a ceiling. Its interior
 /// spans `x in [0, length]`, `y in [0, width]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoomFile {
     /// `[length (x), width (y), height]`, metres, all positive.
@@ -61,7 +62,7 @@ fn default_ceiling_material() -> String {
     "ceiling".into()
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialFile {
     /// Base colour, RGB 0-255.
@@ -73,7 +74,7 @@ pub struct MaterialFile {
 }
 
 /// An axis-aligned box: a wall, a pillar, a protrusion, a cabinet.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxFile {
     pub name: String,
@@ -86,11 +87,12 @@ pub struct BoxFile {
     pub elevation: f32,
     pub material: String,
     /// Segmentation id (1-255); by default the next free id in file order.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub id: Option<u8>,
 }
 
 /// A stair: `steps` steps up, a platform, `steps` steps down, along one axis.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StairFile {
     pub name: String,
@@ -108,10 +110,11 @@ pub struct StairFile {
     /// Length of the top platform, metres.
     pub platform: f32,
     pub material: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub id: Option<u8>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PersonFile {
     /// Segmentation id of every body part (default 200).
@@ -171,7 +174,7 @@ fn default_skin() -> [u8; 3] {
     [225, 185, 150]
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RouteFile {
     /// `"loop"` (back to the first waypoint) or `"ping-pong"` (turn back at
@@ -182,7 +185,7 @@ pub struct RouteFile {
 }
 
 /// Directional light for the Scene image.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LightFile {
     /// Direction the light travels, NED (default `[0.3, 0.5, 1.0]`: down and

@@ -6,10 +6,15 @@
 //! path of a file. Loading validates every value and reports the file, the
 //! key and what was expected.
 
-mod file;
+pub mod file;
+pub mod generate;
+mod source;
 
 use crate::geometry::{BoxShape, Capsule, Shape};
-use file::{BoxFile, StairFile, WorldFile};
+use file::{BoxFile, StairFile};
+pub use file::WorldFile;
+pub use generate::{generate, GenerateError, GeneratorConfig};
+pub use source::{WorldSource, WorldsConfig, GENERATED};
 use glam::{Vec2, Vec3};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -34,6 +39,8 @@ pub enum WorldError {
         key: String,
         expected: String,
     },
+    #[error(transparent)]
+    Generate(#[from] GenerateError),
 }
 
 /// A named colour.
@@ -156,6 +163,12 @@ impl World {
             file: source.to_string(),
             detail: e.to_string(),
         })?;
+        World::from_file(file, source)
+    }
+
+    /// Validates an already parsed (or generated) world file; `source` names
+    /// it in errors.
+    pub fn from_file(file: WorldFile, source: &str) -> Result<World, WorldError> {
         Builder {
             source: source.to_string(),
         }
