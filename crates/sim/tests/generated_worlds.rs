@@ -103,3 +103,47 @@ fn bad_worlds_config_names_the_key() {
         .to_string();
     assert!(e.contains("worlds.generator.room_width"), "{e}");
 }
+
+/// The cost of a generated world per episode against the episode itself
+/// (docs/worlds.md quotes it): `cargo test -p skyfollow-sim --release
+/// --test generated_worlds -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn cost_of_a_generated_world_per_episode() {
+    use std::time::Instant;
+    let cfg = GeneratorConfig::default();
+    let n = 200u64;
+    let t = Instant::now();
+    for seed in 0..n {
+        skyfollow_sim::world::generate::generate_world(seed, &cfg).unwrap();
+    }
+    let per_world = t.elapsed().as_secs_f64() / n as f64;
+    let source = WorldSource::from_spec("generated", &WorldsConfig::default()).unwrap();
+    let mut sim = EmbeddedSim::from_source(source, SimConfig::default()).unwrap();
+    let t = Instant::now();
+    for seed in 0..n {
+        sim.reset(seed).unwrap();
+    }
+    let per_reset = t.elapsed().as_secs_f64() / n as f64;
+    // A 300-step episode at 4 Hz with the default 84x84 camera.
+    let (episodes, steps) = (5u64, 300);
+    let t = Instant::now();
+    for e in 0..episodes {
+        sim.reset(e).unwrap();
+        sim.takeoff().unwrap();
+        for _ in 0..steps {
+            sim.apply(VelocityCommand { forward: 0.5, vertical: 0.0, yaw_rate: 0.3 }, 0.25)
+                .unwrap();
+            sim.capture(&[ImageType::DepthPerspective, ImageType::Segmentation]).unwrap();
+        }
+    }
+    let per_episode = t.elapsed().as_secs_f64() / episodes as f64;
+    println!(
+        "generate + validate a world: {:.3} ms; reset into a new generated world: {:.3} ms; \
+         a {steps}-step episode (simulator only): {:.1} ms; the world is {:.2}% of the episode",
+        per_world * 1e3,
+        per_reset * 1e3,
+        per_episode * 1e3,
+        100.0 * per_reset / per_episode
+    );
+}

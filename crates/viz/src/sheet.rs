@@ -10,16 +10,20 @@ const CAPTION: f32 = 13.0;
 const BACKGROUND: Rgb<u8> = Rgb([30, 30, 34]);
 
 /// `tiles` (caption, picture) in rows of `columns`, each picture scaled to
-/// `tile_width` pixels wide keeping its aspect, its caption above it.
-pub fn contact_sheet(tiles: &[(String, RgbImage)], columns: u32, tile_width: u32) -> RgbImage {
+/// fit `tile` (width, height) pixels keeping its aspect, its caption above.
+pub fn contact_sheet(tiles: &[(String, RgbImage)], columns: u32, tile: (u32, u32)) -> RgbImage {
     let columns = columns.max(1);
+    let tile_width = tile.0;
     let scaled: Vec<(&str, RgbImage)> = tiles
         .iter()
         .map(|(c, img)| {
-            let h = (tile_width as f32 * img.height() as f32 / img.width().max(1) as f32)
-                .round()
-                .max(1.0) as u32;
-            (c.as_str(), resize(img, tile_width, h, FilterType::Triangle))
+            let (w, h) = (img.width().max(1) as f32, img.height().max(1) as f32);
+            let k = (tile.0 as f32 / w).min(tile.1 as f32 / h);
+            let size = |v: f32| (v * k).round().max(1.0) as u32;
+            (
+                c.as_str(),
+                resize(img, size(w), size(h), FilterType::Triangle),
+            )
         })
         .collect();
     let caption_h = line_height(CAPTION) + 2;
@@ -63,11 +67,15 @@ mod tests {
                 )
             })
             .collect();
-        let s = contact_sheet(&tiles, 2, 100);
+        let s = contact_sheet(&tiles, 2, (100, 1000));
         assert_eq!(s.width(), 2 * 108 + 8);
         // Three rows of 50-pixel pictures with captions.
         assert!(s.height() > 3 * 50 && s.height() < 3 * 50 + 3 * 40);
         // A picture's pixel sits inside its cell, below the caption.
         assert_eq!(*s.get_pixel(8 + 50, s.height() - 8 - 10), Rgb([200, 0, 0]));
+        // A tall picture fits the tile's height.
+        let tall = [("t".to_string(), RgbImage::new(100, 400))];
+        let s = contact_sheet(&tall, 1, (100, 200));
+        assert!(s.height() < 200 + 40, "{}", s.height());
     }
 }

@@ -31,9 +31,11 @@ pub struct SheetArgs {
     /// Pictures per row.
     #[arg(long, default_value_t = 4)]
     pub columns: u32,
-    /// Width of each picture on the sheet, pixels.
+    /// Each picture is scaled to fit this width and height, pixels.
     #[arg(long, default_value_t = 300)]
     pub tile_width: u32,
+    #[arg(long, default_value_t = 300)]
+    pub tile_height: u32,
 }
 
 #[derive(Args)]
@@ -62,11 +64,12 @@ pub fn run(c: WorldsCommand) -> anyhow::Result<()> {
 }
 
 fn sheet(a: SheetArgs) -> anyhow::Result<()> {
-    if a.columns == 0 || a.tile_width < 16 {
+    if a.columns == 0 || a.tile_width < 16 || a.tile_height < 16 {
         bail!(
-            "--columns {} --tile-width {}: expected at least 1 column of at least 16 pixels",
+            "--columns {} --tile-width {} --tile-height {}: expected at least 1 column of tiles at least 16 pixels a side",
             a.columns,
-            a.tile_width
+            a.tile_width,
+            a.tile_height
         );
     }
     let mut tiles = Vec::new();
@@ -80,7 +83,7 @@ fn sheet(a: SheetArgs) -> anyhow::Result<()> {
         );
         tiles.push((caption, img));
     }
-    let img = skyfollow_viz::contact_sheet(&tiles, a.columns, a.tile_width);
+    let img = skyfollow_viz::contact_sheet(&tiles, a.columns, (a.tile_width, a.tile_height));
     img.save(&a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     println!(

@@ -18,9 +18,9 @@ pub struct WorldFile {
     pub room: RoomFile,
     /// Named materials; objects refer to them by name.
     pub materials: BTreeMap<String, MaterialFile>,
-    #[serde(default, rename = "box")]
+    #[serde(default, rename = "box", skip_serializing_if = "Vec::is_empty")]
     pub boxes: Vec<BoxFile>,
-    #[serde(default, rename = "stair")]
+    #[serde(default, rename = "stair", skip_serializing_if = "Vec::is_empty")]
     pub stairs: Vec<StairFile>,
     pub person: PersonFile,
     pub route: RouteFile,

@@ -251,48 +251,51 @@ impl GeneratorConfig {
             "(person radius {PERSON_RADIUS} + largest detour {} + clearance_margin {} = {c:.2} m each side)",
             self.detour[1], self.clearance_margin
         );
-        let need_corridor = 2.0 * c + 0.2;
-        if self.corridor_width[0] < need_corridor {
-            return Err(bad(
-                "corridor_width",
-                format!("a smallest width of at least {need_corridor:.2} m, the person's route needs that {why}"),
-                self.corridor_width,
-            ));
-        }
-        let need_width = (4.0 * c + 1.2).max(5.0);
-        if self.room_width[0] < need_width {
-            return Err(bad(
-                "room_width",
-                format!("a smallest width of at least {need_width:.2} m, a loop route around an obstacle needs that {why}"),
-                self.room_width,
-            ));
-        }
-        let need_length = (4.0 * c + 2.8).max(8.0);
-        if self.room_length[0] < need_length {
-            return Err(bad(
-                "room_length",
-                format!("a smallest length of at least {need_length:.2} m, an office's bays need that {why}"),
-                self.room_length,
-            ));
-        }
-        if self.corridor_length[0] < 8.0 {
-            return Err(bad(
-                "corridor_length",
-                "a smallest length of at least 8 m (a ping-pong leg the drone can follow)",
-                self.corridor_length,
-            ));
-        }
         let need_height = PERSON_HEIGHT + HEADROOM;
-        for (key, r) in [
-            ("room_height", self.room_height),
-            ("corridor_height", self.corridor_height),
+        let height_why =
+            format!("the person ({PERSON_HEIGHT} m) and the drone above them need that");
+        for (key, r, need, reason) in [
+            (
+                "corridor_width",
+                self.corridor_width,
+                2.0 * c + 0.2,
+                format!("the person's route needs that {why}"),
+            ),
+            (
+                "room_width",
+                self.room_width,
+                (4.0 * c + 1.2).max(5.0),
+                format!("a loop route around an obstacle needs that {why}"),
+            ),
+            (
+                "room_length",
+                self.room_length,
+                (4.0 * c + 2.8).max(8.0),
+                format!("an office's bays need that {why}"),
+            ),
+            (
+                "corridor_length",
+                self.corridor_length,
+                8.0,
+                "a ping-pong leg the drone can follow needs that".to_string(),
+            ),
+            (
+                "room_height",
+                self.room_height,
+                need_height,
+                height_why.clone(),
+            ),
+            (
+                "corridor_height",
+                self.corridor_height,
+                need_height,
+                height_why,
+            ),
         ] {
-            if r[0] < need_height {
+            if r[0] < need {
                 return Err(bad(
                     key,
-                    format!(
-                        "a smallest height of at least {need_height:.2} m (the person, {PERSON_HEIGHT} m, and the drone above them)"
-                    ),
+                    format!("a smallest size of at least {need:.2} m, {reason}"),
                     r,
                 ));
             }

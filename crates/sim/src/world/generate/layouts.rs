@@ -35,16 +35,20 @@ pub fn draw(layout: &str, rng: &mut ChaCha8Rng, cfg: &GeneratorConfig, clearance
     };
     stair(&mut plan, rng, cfg);
     furnish(&mut plan, rng, cfg);
-    plan.transform(rng.gen_bool(0.5), rng.gen_bool(0.5), rng.gen_bool(0.5));
+    plan.mirror(rng.gen_bool(0.5), rng.gen_bool(0.5));
     plan
 }
 
-fn room(rng: &mut ChaCha8Rng, cfg: &GeneratorConfig, c: f32) -> Plan {
-    let size = Vec3::new(
+fn room_size(rng: &mut ChaCha8Rng, cfg: &GeneratorConfig) -> Vec3 {
+    Vec3::new(
         uniform(rng, cfg.room_length),
         uniform(rng, cfg.room_width),
         uniform(rng, cfg.room_height),
-    );
+    )
+}
+
+fn room(rng: &mut ChaCha8Rng, cfg: &GeneratorConfig, c: f32) -> Plan {
+    let size = room_size(rng, cfg);
     let mut plan = Plan::new("room", size, c);
     if rng.gen_bool(cfg.loop_probability as f64) {
         // A rectangle inset from the walls, walked either way round, around
@@ -102,11 +106,7 @@ fn room(rng: &mut ChaCha8Rng, cfg: &GeneratorConfig, c: f32) -> Plan {
 /// Staggered partitions across the room, alternately from either side; the
 /// route snakes through the gaps and turns back at both ends.
 fn office(rng: &mut ChaCha8Rng, cfg: &GeneratorConfig, c: f32) -> Plan {
-    let size = Vec3::new(
-        uniform(rng, cfg.room_length),
-        uniform(rng, cfg.room_width),
-        uniform(rng, cfg.room_height),
-    );
+    let size = room_size(rng, cfg);
     let mut plan = Plan::new("office", size, c);
     let t = uniform(rng, [0.1, 0.25]);
     // Clearance beside a partition's face: the route passes its end this far.
@@ -366,7 +366,14 @@ fn furnish(plan: &mut Plan, rng: &mut ChaCha8Rng, cfg: &GeneratorConfig) {
             let s = Vec2::new(uniform(rng, [1.1, 1.8]), uniform(rng, [0.6, 0.9]));
             let height = uniform(rng, [0.72, 0.78]);
             place(plan, rng, Kind::Desk, height, |rng, p| {
-                Rect::centered(p, if rng.gen_bool(0.5) { s } else { Vec2::new(s.y, s.x) })
+                Rect::centered(
+                    p,
+                    if rng.gen_bool(0.5) {
+                        s
+                    } else {
+                        Vec2::new(s.y, s.x)
+                    },
+                )
             });
         }
     }
@@ -390,15 +397,15 @@ fn furnish(plan: &mut Plan, rng: &mut ChaCha8Rng, cfg: &GeneratorConfig) {
         };
         place_against_wall(plan, rng, Kind::Protrusion, height, s);
     }
-    // Overhead beams across the room, above the person: they only matter to
-    // a drone that climbs.
+    // Overhead beams across the room's short side, above the person: they
+    // only matter to a drone that climbs.
     let beam_top = h - 0.3;
     if beam_top - 0.2 > 2.1 {
         for _ in 0..count(rng, cfg.beams) {
             let thick = uniform(rng, [0.2, 0.4]);
             let deep = uniform(rng, [0.2, (beam_top - 2.1).min(0.5)]);
             let elevation = uniform(rng, [2.1, beam_top - deep]);
-            let along_x = rng.gen_bool(0.5);
+            let along_x = plan.size.x < plan.size.y;
             for _ in 0..TRIES {
                 let rect = if along_x {
                     let y = uniform(rng, [thick, plan.size.y - thick]);

@@ -137,7 +137,7 @@ impl Kind {
             Kind::Partition => "partition",
             Kind::Pillar => "pillar",
             Kind::Desk => "desk",
-            Kind::Furniture => "furniture",
+            Kind::Furniture => "cabinet",
             Kind::Protrusion => "protrusion",
             Kind::Beam => "beam",
         }
@@ -293,9 +293,10 @@ impl Plan {
         best
     }
 
-    /// Mirrors and transposes the whole plan (for variety: a corridor's
-    /// bends go either way, along either axis).
-    pub fn transform(&mut self, flip_x: bool, flip_y: bool, swap: bool) {
+    /// Mirrors the whole plan (a corridor's bends turn either way). No
+    /// rotation: the simulator is the same along either axis, and keeping
+    /// layouts long along x keeps previews wide.
+    pub fn mirror(&mut self, flip_x: bool, flip_y: bool) {
         let size = self.size.truncate();
         let map = |p: Vec2| {
             let mut q = p;
@@ -304,9 +305,6 @@ impl Plan {
             }
             if flip_y {
                 q.y = size.y - q.y;
-            }
-            if swap {
-                q = Vec2::new(q.y, q.x);
             }
             q
         };
@@ -318,15 +316,9 @@ impl Plan {
             if (st.axis == 0 && flip_x) || (st.axis == 1 && flip_y) {
                 st.sign = -st.sign;
             }
-            if swap {
-                st.axis = 1 - st.axis;
-            }
         }
         for p in &mut self.route {
             *p = map(*p);
-        }
-        if swap {
-            self.size = glam::Vec3::new(self.size.y, self.size.x, self.size.z);
         }
     }
 }

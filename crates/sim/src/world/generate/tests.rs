@@ -139,43 +139,63 @@ fn key_of(c: GeneratorConfig) -> String {
 
 #[test]
 fn bad_input_names_the_key() {
-    let e = key_of(GeneratorConfig {
-        room_width: [-3.0, 5.0],
-        ..cfg()
-    });
-    assert!(e.contains("`room_width`") && e.contains("-3"), "{e}");
-    let e = key_of(GeneratorConfig {
-        corridor_length: [30.0, 20.0],
-        ..cfg()
-    });
-    assert!(
-        e.contains("`corridor_length`") && e.contains("min <= max"),
-        "{e}"
-    );
-    // Impossible: a corridor narrower than the person's route needs.
-    let e = key_of(GeneratorConfig {
-        corridor_width: [1.0, 3.0],
-        ..cfg()
-    });
-    assert!(
-        e.contains("`corridor_width`") && e.contains("person"),
-        "{e}"
-    );
-    let e = key_of(GeneratorConfig {
-        room_height: [1.5, 3.0],
-        ..cfg()
-    });
-    assert!(e.contains("`room_height`"), "{e}");
-    let e = key_of(GeneratorConfig {
-        layouts: vec!["room".into(), "maze".into()],
-        ..cfg()
-    });
-    assert!(e.contains("`layouts[1]`") && e.contains("maze"), "{e}");
-    let e = key_of(GeneratorConfig {
-        stair_probability: 1.5,
-        ..cfg()
-    });
-    assert!(e.contains("`stair_probability`"), "{e}");
+    let cases = [
+        // A negative size range, then min > max.
+        (
+            GeneratorConfig {
+                room_width: [-3.0, 5.0],
+                ..cfg()
+            },
+            "`room_width`",
+            "-3",
+        ),
+        (
+            GeneratorConfig {
+                corridor_length: [30.0, 20.0],
+                ..cfg()
+            },
+            "`corridor_length`",
+            "min <= max",
+        ),
+        // Impossible: a corridor narrower than the person's route needs, a
+        // room lower than the person.
+        (
+            GeneratorConfig {
+                corridor_width: [1.0, 3.0],
+                ..cfg()
+            },
+            "`corridor_width`",
+            "person",
+        ),
+        (
+            GeneratorConfig {
+                room_height: [1.5, 3.0],
+                ..cfg()
+            },
+            "`room_height`",
+            "1.5",
+        ),
+        (
+            GeneratorConfig {
+                layouts: vec!["room".into(), "maze".into()],
+                ..cfg()
+            },
+            "`layouts[1]`",
+            "maze",
+        ),
+        (
+            GeneratorConfig {
+                stair_probability: 1.5,
+                ..cfg()
+            },
+            "`stair_probability`",
+            "1.5",
+        ),
+    ];
+    for (c, key, detail) in cases {
+        let e = key_of(c);
+        assert!(e.contains(key) && e.contains(detail), "{e}");
+    }
     let e = toml::from_str::<GeneratorConfig>("room_widht = [5.0, 9.0]\n")
         .unwrap_err()
         .to_string();
