@@ -15,7 +15,7 @@ pub struct TaskConfig {
     /// Steps after which an episode is truncated (not terminated).
     pub max_steps: usize,
     /// The discrete action table. The default is the article's 8 actions,
-    /// none of which moves backwards; `configs/hallway-17.toml` adds the nine
+    /// none of which moves backwards; `configs/actions-17.toml` adds the nine
     /// backward and hover actions the article proposes (see
     /// [`ActionSpec::backward_table`]).
     pub actions: Vec<ActionSpec>,
