@@ -10,6 +10,18 @@ use crate::observation::{Observation, ObservationSpace, StateEncoder};
 use crate::reward::{centring_error, reward, StepOutcome};
 use skyfollow_sim::{Frame, ImageType, Pose, SimError, Simulator, VelocityCommand};
 
+/// The seed of episode `episode` of a sequence seeded `seed` (a SplitMix64
+/// mix, so sequences with nearby seeds do not share episodes): the
+/// trainer's training episodes, and the Python env's unseeded resets.
+pub fn episode_seed(seed: u64, episode: u64) -> u64 {
+    let mut z = seed
+        .wrapping_add(episode.wrapping_mul(0x9e37_79b9_7f4a_7c15))
+        .wrapping_add(0x632b_e59b_d9b4_e019);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 /// What `step` and `reset` report besides the observation.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepInfo {

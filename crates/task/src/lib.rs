@@ -20,7 +20,7 @@ pub mod reward;
 
 pub use config::{ActionSpec, ConfigError, ObservationConfig, RewardConfig, TaskConfig};
 pub use detector::{DetectError, Detection, Detector, GroundTruthConfig, GroundTruthDetector};
-pub use env::{EnvError, FollowEnv, Step, StepInfo};
+pub use env::{episode_seed, EnvError, FollowEnv, Step, StepInfo};
 pub use eval::{evaluate, EpisodeStats, EvalSummary};
 pub use observation::{Observation, ObservationSpace, StateEncoder};
 pub use policy::{Policy, RandomPolicy, ServoPolicy};

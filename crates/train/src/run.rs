@@ -77,16 +77,9 @@ struct TrainerState {
     events_len: u64,
 }
 
-/// The seed of training episode `episode` of a run seeded `seed` (a
-/// SplitMix64 mix, so runs with nearby seeds do not share episodes).
-pub fn episode_seed(seed: u64, episode: u64) -> u64 {
-    let mut z = seed
-        .wrapping_add(episode.wrapping_mul(0x9e37_79b9_7f4a_7c15))
-        .wrapping_add(0x632b_e59b_d9b4_e019);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+/// The seed of training episode `episode` of a run seeded `seed` (now in
+/// the task crate, which the Python bindings share it from).
+pub use skyfollow_task::episode_seed;
 
 const EVALS_HEADER: [&str; 10] = [
     "policy",

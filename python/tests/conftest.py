@@ -1,0 +1,30 @@
+import numpy as np
+import pytest
+
+import skyfollow  # noqa: F401  (registers the ids)
+
+IDS = list(skyfollow.ENV_IDS)
+
+
+def run_actions(env, seed, actions):
+    """Resets ``env`` with ``seed`` and plays ``actions`` until the episode
+    ends; returns every (obs, reward, terminated, truncated, info)."""
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, False, False, info)]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append((obs, r, term, trunc, info))
+        if term or trunc:
+            break
+    return out
+
+
+def same_info(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
