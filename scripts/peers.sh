@@ -11,7 +11,9 @@
 #
 # Env: PEERS_VENV (default .venv-peers), SEEDS (default "1 2 3"), STEPS
 # (default 15000, the quickstart's train.total_steps), THREADS (torch
-# threads, default 2), OUT.
+# threads, default 2), OUT, SKYFOLLOW_BIN (a built `skyfollow`; default:
+# cargo build --release), PEERS_WHEEL (install this wheel instead of
+# building ./python).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="${PEERS_VENV:-.venv-peers}"
@@ -25,13 +27,17 @@ if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install -q --upgrade pip
-"$venv/bin/python" -m pip install -q ./python torch stable-baselines3
+"$venv/bin/python" -m pip install -q "${PEERS_WHEEL:-./python}" torch stable-baselines3
 if [ "${PEERS_RAY:-0}" = 1 ]; then
     "$venv/bin/python" -m pip install -q "ray[rllib]"
 fi
 
-cargo build -q --release -p skyfollow --bin skyfollow
-bin="$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/skyfollow"
+if [ -n "${SKYFOLLOW_BIN:-}" ]; then
+    bin="$SKYFOLLOW_BIN"
+else
+    cargo build -q --release -p skyfollow --bin skyfollow
+    bin="$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/skyfollow"
+fi
 
 # The quickstart without its periodic evaluations (the Python libraries
 # evaluate only at the end, outside the timed training).

@@ -206,28 +206,32 @@ impl Env {
     /// `(obs, row)`; `seed=None` continues the sequence of the last seed.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
-        let [k, h, w] = self.slot.env.observation_space().shape;
-        let obs = PyArray3::<u8>::zeros(py, [k, h, w], false);
-        // SAFETY: `obs` is new and not yet shared with Python.
-        let buf = unsafe { obs.as_slice_mut() }.map_err(value_error)?;
-        let slot = &mut self.slot;
-        let row = py.detach(|| slot.reset(seed, buf)).map_err(env_error)?;
-        Ok((obs, PyRow(row)))
+        self.run(py, |slot, obs| slot.reset(seed, obs))
     }
 
     /// `(obs, row)` after `action`; the row carries reward and end flags.
     fn step<'py>(&mut self, py: Python<'py>, action: usize) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
-        let [k, h, w] = self.slot.env.observation_space().shape;
-        let obs = PyArray3::<u8>::zeros(py, [k, h, w], false);
-        // SAFETY: as in `reset`.
-        let buf = unsafe { obs.as_slice_mut() }.map_err(value_error)?;
-        let slot = &mut self.slot;
-        let row = py.detach(|| slot.step(action, buf)).map_err(env_error)?;
-        Ok((obs, PyRow(row)))
+        self.run(py, |slot, obs| slot.step(action, obs))
     }
 
     fn render<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         render_scene(py, &mut self.slot.env)
+    }
+}
+
+impl Env {
+    /// Runs `f` with the GIL released, writing into a new `(k, H, W)` array
+    /// (other Python threads run meanwhile).
+    fn run<'py, F>(&mut self, py: Python<'py>, f: F) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)>
+    where
+        F: FnOnce(&mut Slot, &mut [u8]) -> Result<Row, EnvError> + Send,
+    {
+        let obs = PyArray3::<u8>::zeros(py, self.slot.env.observation_space().shape, false);
+        // SAFETY: `obs` is new and not yet shared with Python.
+        let buf = unsafe { obs.as_slice_mut() }.map_err(value_error)?;
+        let slot = &mut self.slot;
+        let row = py.detach(|| f(slot, buf)).map_err(env_error)?;
+        Ok((obs, PyRow(row)))
     }
 }
 
