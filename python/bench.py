@@ -42,6 +42,7 @@ def main():
     a = p.parse_args()
     env_id = f"skyfollow/{a.world.capitalize()}-v0"
     rng = np.random.default_rng(0)
+    load_before = os.getloadavg()
     rows = []
     for n in [int(s) for s in a.sizes.split(",")]:
         rust = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
@@ -52,11 +53,12 @@ def main():
         s = rate(sync, n, a.seconds, rng)
         rows.append({"num_envs": n, "threads": threads, "rust_vector": r, "sync_vector": s})
     if a.json:
-        print(json.dumps({"world": a.world, "cores": os.cpu_count(), "load_avg": os.getloadavg(),
-                          "rows": rows}))
+        print(json.dumps({"world": a.world, "cores": os.cpu_count(), "load_avg_before": load_before,
+                          "load_avg_after": os.getloadavg(), "rows": rows}))
         return
-    print(f"{a.world}, 84x84x4, {os.cpu_count()} cores, load average before: "
-          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    load = lambda l: " ".join(f"{x:.2f}" for x in l)  # noqa: E731
+    print(f"{a.world}, 84x84x4, {os.cpu_count()} cores, load average (1, 5, 15 min) before: "
+          f"{load(load_before)}, after: {load(os.getloadavg())}")
     print(f"{'envs':>5} {'threads':>7} {'Rust vector env-steps/s':>24} {'SyncVectorEnv':>14} {'ratio':>6}")
     for r in rows:
         print(f"{r['num_envs']:>5} {r['threads']:>7} {r['rust_vector']:>24,.0f} {r['sync_vector']:>14,.0f}"
