@@ -30,14 +30,24 @@ def main():
 
     import ray
     from ray.rllib.algorithms.dqn import DQNConfig
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.tune.registry import register_env
 
     config_path = os.path.abspath(a.config)
 
     def make_env(env_config):
+        import gymnasium as gym
+        import numpy as np
+
         import skyfollow  # imported in each runner's process
 
-        return skyfollow.SkyfollowEnv(world=env_config["world"], config=env_config["config"])
+        env = skyfollow.SkyfollowEnv(world=env_config["world"], config=env_config["config"])
+        # RLlib's CNN encoder takes float images channels-last, (H, W, k).
+        k, h, w = env.observation_space.shape
+        space = gym.spaces.Box(0.0, 1.0, (h, w, k), np.float32)
+        return gym.wrappers.TransformObservation(
+            env, lambda o: np.ascontiguousarray(o.transpose(1, 2, 0), np.float32) / 255.0, space
+        )
 
     register_env("skyfollow", make_env)
     ray.init(address=a.address)
@@ -46,6 +56,9 @@ def main():
         .environment("skyfollow", env_config={"world": a.world, "config": config_path})
         .env_runners(num_env_runners=a.num_env_runners)
         .debugging(seed=a.seed)
+        # skyfollow's network: the Nature-DQN convolutions, 512-wide dueling streams.
+        .rl_module(model_config=DefaultModelConfig(
+            conv_filters=[[32, 8, 4], [64, 4, 2], [64, 3, 1]], head_fcnet_hiddens=[512]))
         .training(
             double_q=True,
             dueling=True,
