@@ -84,3 +84,47 @@ def test_seed_list_and_unseeded_reset():
     obs, info = envs.reset()
     assert list(info["episode_seed"]) == [skyfollow.next_episode_seed(s, 1) for s in (9, 3)]
     np.testing.assert_array_equal(obs[1], single.reset()[0])
+
+
+def python_runs_during(call):
+    """How many times the main thread runs while another thread is inside
+    ``call()``. The switch interval is raised so that the interpreter never
+    preempts a thread holding the GIL: the main thread runs during ``call``
+    only if ``call`` releases it (the main loop releases it by sleeping)."""
+    import sys
+    import threading
+    import time
+
+    span, done = [], threading.Event()
+
+    def worker():
+        t0 = time.perf_counter()
+        call()
+        span.extend([t0, time.perf_counter()])
+        done.set()
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(30.0)
+    try:
+        stamps = []
+        t = threading.Thread(target=worker)
+        t.start()
+        while not done.is_set():
+            stamps.append(time.perf_counter())
+            time.sleep(1e-4)
+        t.join()
+    finally:
+        sys.setswitchinterval(old)
+    return sum(span[0] < s < span[1] for s in stamps)
+
+
+def test_steps_release_the_gil():
+    """Python runs in another thread while Rust steps the envs; a C call
+    that holds the GIL (sorting a list) lets none run, so the check can fail."""
+    envs = skyfollow.SkyfollowVectorEnv(num_envs=2, world="hallway",
+                                        config={"sim.width": 640, "sim.height": 640})
+    envs.reset(seed=0)
+    assert python_runs_during(lambda: [envs.step(np.zeros(2, np.int64)) for _ in range(3)]) > 0
+    rng = np.random.default_rng(0)
+    big = rng.permutation(1_000_000).tolist()
+    assert python_runs_during(lambda: sorted(big)) == 0
