@@ -26,5 +26,8 @@ fn main() {
         done = s.terminated || s.truncated;
     }
     let secs = start.elapsed().as_secs_f64();
-    println!("{{\"world\": \"{world}\", \"steps\": {steps}, \"env_steps_per_s\": {:.0}}}", steps as f64 / secs);
+    println!(
+        "{{\"world\": \"{world}\", \"steps\": {steps}, \"env_steps_per_s\": {:.0}}}",
+        steps as f64 / secs
+    );
 }

@@ -11,11 +11,13 @@ use skyfollow_sim::{EmbeddedSim, SimConfig};
 use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, StepInfo, TaskConfig};
 
 fn line(t: usize, obs: &[u8], reward: f32, terminated: bool, truncated: bool, info: &StepInfo) {
-    let sha: String = Sha256::digest(obs).iter().map(|b| format!("{b:02x}")).collect();
-    let bbox = info
-        .detection
-        .as_ref()
-        .map_or("null".to_string(), |d| format!("{:?}", d.bbox.map(f32::to_bits)));
+    let sha: String = Sha256::digest(obs)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let bbox = info.detection.as_ref().map_or("null".to_string(), |d| {
+        format!("{:?}", d.bbox.map(f32::to_bits))
+    });
     println!(
         "{{\"t\": {t}, \"obs_sha256\": \"{sha}\", \"reward_bits\": {}, \"terminated\": {terminated}, \
          \"truncated\": {truncated}, \"detected\": {}, \"collision\": {}, \"box_bits\": {bbox}}}",
@@ -40,7 +42,14 @@ fn main() {
     line(0, &obs.data, 0.0, false, false, &info);
     for t in 0..steps {
         let s = env.step((7 * t + 3) % n).expect("step");
-        line(t + 1, &s.obs.data, s.reward, s.terminated, s.truncated, &s.info);
+        line(
+            t + 1,
+            &s.obs.data,
+            s.reward,
+            s.terminated,
+            s.truncated,
+            &s.info,
+        );
         if s.terminated || s.truncated {
             break;
         }

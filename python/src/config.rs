@@ -88,7 +88,9 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
     // Through text, so that serde's message quotes the offending line.
     let text = toml::to_string(&tree).map_err(|e| format!("{origin}: {e}"))?;
     let cfg: EnvConfig = toml::from_str(&text).map_err(|e| format!("{origin}: {e}"))?;
-    cfg.sim.validate().map_err(|e| format!("{origin}: [sim] {e}"))?;
+    cfg.sim
+        .validate()
+        .map_err(|e| format!("{origin}: [sim] {e}"))?;
     cfg.task.validate().map_err(|e| format!("{origin}: {e}"))?;
     if cfg.detector.kind != "ground-truth" {
         return Err(format!(
@@ -130,7 +132,8 @@ mod tests {
 
     #[test]
     fn overrides_merge_into_tables_and_replace_leaves() {
-        let mut base = table("world = \"hallway\"\n[task]\nmax_steps = 600\ncontrol_period = 0.5\n");
+        let mut base =
+            table("world = \"hallway\"\n[task]\nmax_steps = 600\ncontrol_period = 0.5\n");
         merge(&mut base, table("[task]\nmax_steps = 7\n"));
         let cfg = parse(base, "t").unwrap();
         assert_eq!((cfg.task.max_steps, cfg.task.control_period), (7, 0.5));

@@ -115,7 +115,8 @@ fn load_config(
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| value_error(format!("cannot read config {p}: {e}")))?;
-            let tree: toml::Table = toml::from_str(&text).map_err(|e| value_error(format!("{p}: {e}")))?;
+            let tree: toml::Table =
+                toml::from_str(&text).map_err(|e| value_error(format!("{p}: {e}")))?;
             (tree, p.to_string())
         }
         None => (toml::Table::new(), "the defaults".to_string()),
@@ -151,8 +152,14 @@ fn describe(env: &config::RustEnv, cfg: &EnvConfig) -> (usize, [usize; 3], Vec<(
 
 /// The RGB scene from the drone's camera (`render()`): one extra ray cast,
 /// which leaves the episode's state as it was.
-fn render_scene<'py>(py: Python<'py>, env: &mut config::RustEnv) -> PyResult<Bound<'py, PyArray3<u8>>> {
-    let frame = env.sim_mut().capture(&[ImageType::Scene]).map_err(value_error)?;
+fn render_scene<'py>(
+    py: Python<'py>,
+    env: &mut config::RustEnv,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let frame = env
+        .sim_mut()
+        .capture(&[ImageType::Scene])
+        .map_err(value_error)?;
     let img = frame
         .scene
         .ok_or_else(|| PyRuntimeError::new_err("the simulator rendered no scene image"))?;
@@ -205,12 +212,20 @@ impl Env {
 
     /// `(obs, row)`; `seed=None` continues the sequence of the last seed.
     #[pyo3(signature = (seed=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
         self.run(py, |slot, obs| slot.reset(seed, obs))
     }
 
     /// `(obs, row)` after `action`; the row carries reward and end flags.
-    fn step<'py>(&mut self, py: Python<'py>, action: usize) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: usize,
+    ) -> PyResult<(Bound<'py, PyArray3<u8>>, PyRow)> {
         self.run(py, |slot, obs| slot.step(action, obs))
     }
 
@@ -305,7 +320,9 @@ impl VecEnv {
                     .num_threads(threads)
                     .thread_name(|i| format!("skyfollow-vec-{i}"))
                     .build()
-                    .map_err(|e| PyRuntimeError::new_err(format!("cannot start the thread pool: {e}")))?,
+                    .map_err(|e| {
+                        PyRuntimeError::new_err(format!("cannot start the thread pool: {e}"))
+                    })?,
             )
         } else {
             None
@@ -341,7 +358,11 @@ impl VecEnv {
 
     /// Steps every env (next-step autoreset for those that had finished).
     /// `actions`: int64, one per env (the wrapper converts other integers).
-    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray1<'py, i64>) -> PyResult<Batch<'py>> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Batch<'py>> {
         let actions = actions.as_slice().map_err(value_error)?;
         if actions.len() != self.slots.len() {
             return Err(value_error(format!(
@@ -351,12 +372,18 @@ impl VecEnv {
             )));
         }
         let n = self.slots[0].env.action_count();
-        if let Some((k, &a)) = actions.iter().enumerate().find(|(_, &a)| a < 0 || a as usize >= n) {
+        if let Some((k, &a)) = actions
+            .iter()
+            .enumerate()
+            .find(|(_, &a)| a < 0 || a as usize >= n)
+        {
             return Err(value_error(format!(
                 "actions[{k}] = {a} is out of range: the action space has {n} actions (0..{n})"
             )));
         }
-        self.run(py, |slot, k, obs| slot.step_or_reset(actions[k] as usize, obs))
+        self.run(py, |slot, k, obs| {
+            slot.step_or_reset(actions[k] as usize, obs)
+        })
     }
 
     /// The scene of env `index`.
@@ -432,8 +459,11 @@ impl<'py> Batch<'py> {
         info.set_item("_collision", col(|_| true))?;
         info.set_item(
             "box",
-            PyArray2::from_vec2(py, &rows.iter().map(|r| r.bbox.to_vec()).collect::<Vec<_>>())
-                .map_err(value_error)?,
+            PyArray2::from_vec2(
+                py,
+                &rows.iter().map(|r| r.bbox.to_vec()).collect::<Vec<_>>(),
+            )
+            .map_err(value_error)?,
         )?;
         info.set_item("_box", detected)?;
         info.set_item(
@@ -464,7 +494,14 @@ impl<'py> IntoPyObject<'py> for Batch<'py> {
     type Error = PyErr;
 
     fn into_pyobject(self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        (self.obs, self.rewards, self.terminated, self.truncated, self.info).into_pyobject(py)
+        (
+            self.obs,
+            self.rewards,
+            self.terminated,
+            self.truncated,
+            self.info,
+        )
+            .into_pyobject(py)
     }
 }
 
