@@ -16,7 +16,7 @@ import time
 import gymnasium
 import numpy as np
 
-import skyfollow
+import skyfollow  # noqa: F401  (registers the ids)
 
 
 def rate(envs, n, seconds, rng):
@@ -56,7 +56,7 @@ def main():
         print(json.dumps({"world": a.world, "cores": os.cpu_count(), "load_avg_before": load_before,
                           "load_avg_after": os.getloadavg(), "rows": rows}))
         return
-    load = lambda l: " ".join(f"{x:.2f}" for x in l)  # noqa: E731
+    load = lambda avg: " ".join(f"{x:.2f}" for x in avg)  # noqa: E731
     print(f"{a.world}, 84x84x4, {os.cpu_count()} cores, load average (1, 5, 15 min) before: "
           f"{load(load_before)}, after: {load(os.getloadavg())}")
     print(f"{'envs':>5} {'threads':>7} {'Rust vector env-steps/s':>24} {'SyncVectorEnv':>14} {'ratio':>6}")
