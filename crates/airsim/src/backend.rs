@@ -87,6 +87,8 @@ impl AirSimConfig {
         }
     }
 
+    /// The [`ClientConfig`] these settings contain (address, vehicle, timeouts,
+    /// retries) for an [`AirSimClient`](crate::AirSimClient).
     pub fn client_config(&self) -> ClientConfig {
         ClientConfig {
             addr: self.addr.clone(),

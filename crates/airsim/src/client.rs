@@ -147,6 +147,7 @@ impl AirSimClient {
         Ok(client)
     }
 
+    /// The settings this client was connected with.
     pub fn config(&self) -> &ClientConfig {
         &self.cfg
     }
@@ -323,12 +324,17 @@ impl AirSimClient {
 
     // ---- connection and control ----
 
+    /// `ping`: true when the server is alive and answering.
     pub fn ping(&mut self) -> Result<bool, RpcError> {
         self.call_as("ping", vec![])
     }
+    /// `getServerVersion`: the server's RPC protocol version.
     pub fn get_server_version(&mut self) -> Result<i64, RpcError> {
         self.call_as("getServerVersion", vec![])
     }
+    /// `getMinRequiredClientVersion`: the oldest client version the server
+    /// accepts ([`confirm_connection`](Self::confirm_connection) compares it to
+    /// [`CLIENT_VERSION`]).
     pub fn get_min_required_client_version(&mut self) -> Result<i64, RpcError> {
         self.call_as("getMinRequiredClientVersion", vec![])
     }
@@ -352,17 +358,23 @@ impl AirSimClient {
         }
         Ok(server)
     }
+    /// `reset`: puts the vehicle back at its start and clears the collision
+    /// flag (a real AirSim's start is the level's; no seed).
     pub fn reset(&mut self) -> Result<(), RpcError> {
         self.unit("reset", vec![])
     }
+    /// `enableApiControl`: lets (or stops) this client fly the vehicle;
+    /// AirSim ignores move commands without it.
     pub fn enable_api_control(&mut self, enabled: bool) -> Result<(), RpcError> {
         let vn = self.vn();
         self.unit("enableApiControl", vec![enabled.into(), vn])
     }
+    /// `isApiControlEnabled`: whether API control is on for the vehicle.
     pub fn is_api_control_enabled(&mut self) -> Result<bool, RpcError> {
         let vn = self.vn();
         self.call_as("isApiControlEnabled", vec![vn])
     }
+    /// `armDisarm`: arms (true) or disarms the motors; true on success.
     pub fn arm_disarm(&mut self, arm: bool) -> Result<bool, RpcError> {
         let vn = self.vn();
         self.call_as("armDisarm", vec![arm.into(), vn])
@@ -370,6 +382,8 @@ impl AirSimClient {
 
     // ---- simulation clock ----
 
+    /// `simPause`: freezes (true) or releases the simulation clock; the
+    /// lock-step backend keeps it frozen between steps.
     pub fn sim_pause(&mut self, paused: bool) -> Result<(), RpcError> {
         self.unit("simPause", vec![paused.into()])
     }
@@ -377,19 +391,27 @@ impl AirSimClient {
     pub fn sim_is_paused(&mut self) -> Result<bool, RpcError> {
         self.call_as("simIsPaused", vec![])
     }
+    /// `simContinueForTime`: runs a paused simulation for `seconds` of
+    /// simulated time, then pauses it again.
     pub fn sim_continue_for_time(&mut self, seconds: f64) -> Result<(), RpcError> {
         self.unit("simContinueForTime", vec![seconds.into()])
     }
+    /// `simContinueForFrames`: runs a paused simulation for `frames`
+    /// rendered frames, then pauses it again.
     pub fn sim_continue_for_frames(&mut self, frames: u32) -> Result<(), RpcError> {
         self.unit("simContinueForFrames", vec![frames.into()])
     }
 
     // ---- flight (each blocks until the motion ends; see `send` to overlap) ----
 
+    /// `takeoff`: climbs to the server's takeoff altitude, waiting at most
+    /// `timeout_s`; true when it got there.
     pub fn takeoff(&mut self, timeout_s: f64) -> Result<bool, RpcError> {
         let vn = self.vn();
         self.call_as("takeoff", vec![timeout_s.into(), vn])
     }
+    /// `land`: descends until landed, waiting at most `timeout_s`; true
+    /// when it landed.
     pub fn land(&mut self, timeout_s: f64) -> Result<bool, RpcError> {
         let vn = self.vn();
         self.call_as("land", vec![timeout_s.into(), vn])
@@ -437,6 +459,7 @@ impl AirSimClient {
             vec![yaw_rate_deg.into(), duration.into(), vn],
         )
     }
+    /// `hover`: stops and holds the current position.
     pub fn hover(&mut self) -> Result<bool, RpcError> {
         let vn = self.vn();
         self.call_as("hover", vec![vn])
@@ -444,6 +467,8 @@ impl AirSimClient {
 
     // ---- images and state ----
 
+    /// `simGetImages`: one [`ImageResponse`] per request, in order, from the
+    /// vehicle's cameras.
     pub fn sim_get_images(
         &mut self,
         requests: &[ImageRequest],
@@ -467,14 +492,18 @@ impl AirSimClient {
             }),
         }
     }
+    /// `simGetCollisionInfo`: the latest collision since the last `reset`.
     pub fn sim_get_collision_info(&mut self) -> Result<CollisionInfo, RpcError> {
         let vn = self.vn();
         self.call_as("simGetCollisionInfo", vec![vn])
     }
+    /// `getMultirotorState`: kinematics, collision, landed state and GPS of
+    /// the vehicle.
     pub fn get_multirotor_state(&mut self) -> Result<MultirotorState, RpcError> {
         let vn = self.vn();
         self.call_as("getMultirotorState", vec![vn])
     }
+    /// `simGetCameraInfo`: the named camera's pose and horizontal FOV.
     pub fn sim_get_camera_info(&mut self, camera: &str) -> Result<CameraInfo, RpcError> {
         let vn = self.vn();
         self.call_as("simGetCameraInfo", vec![camera.into(), vn, false.into()])
@@ -487,6 +516,9 @@ impl AirSimClient {
         let vn = self.vn();
         self.call_as("simGetVehiclePose", vec![vn])
     }
+    /// `simSetVehiclePose`: teleports the vehicle (pose relative to its
+    /// start point, as [`sim_get_vehicle_pose`](Self::sim_get_vehicle_pose)
+    /// reports it); `ignore_collision` lets it land inside geometry.
     pub fn sim_set_vehicle_pose(
         &mut self,
         pose: Pose,
@@ -502,6 +534,9 @@ impl AirSimClient {
     pub fn sim_get_object_pose(&mut self, name: &str) -> Result<Pose, RpcError> {
         self.call_as("simGetObjectPose", vec![name.into()])
     }
+    /// `simSetObjectPose`: moves a scene object to a world-frame pose; true
+    /// when it moved (`skyfollow serve` answers false: its person walks its
+    /// route).
     pub fn sim_set_object_pose(
         &mut self,
         name: &str,
@@ -513,9 +548,14 @@ impl AirSimClient {
             vec![name.into(), to_value(&pose), teleport.into()],
         )
     }
+    /// `simListSceneObjects`: the names of the scene objects matching the
+    /// regular expression `name_regex`.
     pub fn sim_list_scene_objects(&mut self, name_regex: &str) -> Result<Vec<String>, RpcError> {
         self.call_as("simListSceneObjects", vec![name_regex.into()])
     }
+    /// `simSetSegmentationObjectID`: gives the mesh (or every mesh matching
+    /// the regex, with `is_name_regex`) the segmentation id `object_id`;
+    /// true on success.
     pub fn sim_set_segmentation_object_id(
         &mut self,
         mesh_name: &str,
@@ -538,6 +578,8 @@ impl AirSimClient {
         p.push(false.into());
         p
     }
+    /// `simSetDetectionFilterRadius`: how far (centimetres) the camera's
+    /// detector looks for the meshes named by the filter.
     pub fn sim_set_detection_filter_radius(
         &mut self,
         camera: &str,
@@ -549,6 +591,8 @@ impl AirSimClient {
         let p = self.vehicle_tail(p);
         self.unit("simSetDetectionFilterRadius", p)
     }
+    /// `simAddDetectionFilterMeshName`: adds a mesh-name wildcard to the
+    /// camera's detection filter (`simGetDetections` reports matching meshes).
     pub fn sim_add_detection_filter_mesh_name(
         &mut self,
         camera: &str,
@@ -560,6 +604,7 @@ impl AirSimClient {
         let p = self.vehicle_tail(p);
         self.unit("simAddDetectionFilterMeshName", p)
     }
+    /// `simClearDetectionMeshNames`: empties the camera's detection filter.
     pub fn sim_clear_detection_mesh_names(
         &mut self,
         camera: &str,
@@ -568,6 +613,8 @@ impl AirSimClient {
         let p = self.vehicle_tail(self.camera_params(camera, image_type));
         self.unit("simClearDetectionMeshNames", p)
     }
+    /// `simGetDetections`: the meshes the camera's detection filter currently
+    /// sees, with their boxes.
     pub fn sim_get_detections(
         &mut self,
         camera: &str,
@@ -579,6 +626,9 @@ impl AirSimClient {
 
     // ---- other ----
 
+    /// `simSetTimeOfDay` with the Python client's defaults for everything
+    /// but `enabled` (no start date, clock speed 1, update every 60 s, move
+    /// the sun).
     pub fn sim_set_time_of_day(&mut self, enabled: bool) -> Result<(), RpcError> {
         self.unit(
             "simSetTimeOfDay",

@@ -11,44 +11,65 @@ use serde_bytes::ByteBuf;
 
 /// AirSim's `ImageType` numbers.
 pub mod image_type {
+    /// RGB as the eye sees it.
     pub const SCENE: i32 = 0;
+    /// Distance to the camera plane, metres (as floats).
     pub const DEPTH_PLANAR: i32 = 1;
+    /// Distance along each pixel's ray, metres (as floats).
     pub const DEPTH_PERSPECTIVE: i32 = 2;
+    /// Depth scaled for viewing (not rendered by `skyfollow serve`).
     pub const DEPTH_VIS: i32 = 3;
+    /// Normalised disparity (not rendered by `skyfollow serve`).
     pub const DISPARITY_NORMALIZED: i32 = 4;
+    /// Each object's segmentation id, drawn as its palette colour.
     pub const SEGMENTATION: i32 = 5;
+    /// Surface normals (not rendered by `skyfollow serve`).
     pub const SURFACE_NORMALS: i32 = 6;
+    /// Infrared (not rendered by `skyfollow serve`).
     pub const INFRARED: i32 = 7;
 }
 
 /// AirSim's `DrivetrainType`.
 pub mod drivetrain {
+    /// Yaw follows the yaw mode alone, whatever the direction of travel.
     pub const MAX_DEGREE_OF_FREEDOM: i32 = 0;
+    /// The vehicle turns to face its direction of travel.
     pub const FORWARD_ONLY: i32 = 1;
 }
 
 /// AirSim's `LandedState`.
 pub mod landed_state {
+    /// On the ground.
     pub const LANDED: i32 = 0;
+    /// Airborne.
     pub const FLYING: i32 = 1;
 }
 
+/// AirSim's `Vector2r`: a 2-D vector (image pixels in a [`Box2D`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Vector2r {
+    /// First component (the image column in a [`Box2D`]).
     pub x_val: f32,
+    /// Second component (the image row in a [`Box2D`]).
     pub y_val: f32,
 }
 
+/// AirSim's `Vector3r`: a 3-D vector on NED axes (x north, y east, z down);
+/// the field holding it gives the unit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Vector3r {
+    /// North (x) component.
     pub x_val: f32,
+    /// East (y) component.
     pub y_val: f32,
+    /// Down (z) component.
     pub z_val: f32,
 }
 
 impl Vector3r {
+    /// The vector `(x, y, z)`.
     pub fn new(x: f32, y: f32, z: f32) -> Self {
         Self {
             x_val: x,
@@ -56,15 +77,19 @@ impl Vector3r {
             z_val: z,
         }
     }
+    /// All NaN: AirSim's value for "no such object".
     pub fn nan() -> Self {
         Self::new(f32::NAN, f32::NAN, f32::NAN)
     }
+    /// As a `glam` vector, the same axes.
     pub fn to_glam(self) -> glam::Vec3 {
         glam::Vec3::new(self.x_val, self.y_val, self.z_val)
     }
+    /// From a `glam` vector, the same axes.
     pub fn from_glam(v: glam::Vec3) -> Self {
         Self::new(v.x, v.y, v.z)
     }
+    /// Whether no component is NaN or infinite.
     pub fn is_finite(&self) -> bool {
         self.x_val.is_finite() && self.y_val.is_finite() && self.z_val.is_finite()
     }
@@ -75,9 +100,13 @@ impl Vector3r {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Quaternionr {
+    /// Scalar part.
     pub w_val: f32,
+    /// Vector part along x.
     pub x_val: f32,
+    /// Vector part along y.
     pub y_val: f32,
+    /// Vector part along z.
     pub z_val: f32,
 }
 
@@ -121,6 +150,7 @@ impl Quaternionr {
         (pitch, roll, yaw)
     }
 
+    /// All NaN: AirSim's value for "no such object".
     pub fn nan() -> Self {
         Self {
             w_val: f32::NAN,
@@ -129,6 +159,7 @@ impl Quaternionr {
             z_val: f32::NAN,
         }
     }
+    /// Whether no component is NaN or infinite.
     pub fn is_finite(&self) -> bool {
         self.w_val.is_finite()
             && self.x_val.is_finite()
@@ -137,10 +168,13 @@ impl Quaternionr {
     }
 }
 
+/// AirSim's `Pose`: a position and an orientation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Pose {
+    /// NED position, metres.
     pub position: Vector3r,
+    /// Orientation (AirSim's quaternion convention).
     pub orientation: Quaternionr,
 }
 
@@ -152,12 +186,14 @@ impl Pose {
             orientation: Quaternionr::nan(),
         }
     }
+    /// From skyfollow's pose (Euler angles in radians) to AirSim's.
     pub fn from_sim(p: &skyfollow_sim::Pose) -> Self {
         Self {
             position: Vector3r::from_glam(p.position),
             orientation: Quaternionr::from_euler(p.pitch, p.roll, p.yaw),
         }
     }
+    /// From AirSim's pose to skyfollow's (yaw, pitch, roll in radians).
     pub fn to_sim(&self) -> skyfollow_sim::Pose {
         let (pitch, roll, yaw) = self.orientation.to_euler();
         skyfollow_sim::Pose {
@@ -169,11 +205,15 @@ impl Pose {
     }
 }
 
+/// AirSim's `GeoPoint`: a position on the globe.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct GeoPoint {
+    /// Degrees north.
     pub latitude: f64,
+    /// Degrees east.
     pub longitude: f64,
+    /// Metres above sea level.
     pub altitude: f32,
 }
 
@@ -182,6 +222,7 @@ pub struct GeoPoint {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct YawMode {
+    /// `yaw_or_rate` is a rate (deg/s) rather than an absolute yaw (deg).
     pub is_rate: bool,
     /// f64 so that a yaw rate in rad/s (f32) survives the trip through
     /// degrees bit for bit.
@@ -197,13 +238,18 @@ impl Default for YawMode {
     }
 }
 
+/// One entry of `simGetImages`' request list.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ImageRequest {
+    /// Camera to render through (`"0"` is the front camera).
     pub camera_name: String,
+    /// What to render: an [`image_type`] number.
     #[serde(deserialize_with = "lenient::int")]
     pub image_type: i32,
+    /// Ask for `image_data_float` (depth types) instead of bytes.
     pub pixels_as_float: bool,
+    /// Ask for PNG bytes instead of raw pixels.
     pub compress: bool,
 }
 
@@ -213,21 +259,34 @@ pub struct ImageRequest {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ImageResponse {
+    /// Raw pixels, 3 bytes each (Scene in AirSim's BGR order), or PNG bytes
+    /// when `compress`; empty for float images.
     #[serde(deserialize_with = "lenient::bytes")]
     pub image_data_uint8: ByteBuf,
+    /// One float per pixel (metres for depth) when `pixels_as_float`.
     pub image_data_float: Vec<f32>,
+    /// Where the camera was, NED metres.
     pub camera_position: Vector3r,
+    /// The camera that rendered it.
     pub camera_name: String,
+    /// How the camera was turned.
     pub camera_orientation: Quaternionr,
+    /// Simulated time of the render, nanoseconds.
     #[serde(deserialize_with = "lenient::int")]
     pub time_stamp: u64,
+    /// Server remark (empty when all went well).
     pub message: String,
+    /// Whether the pixels are in `image_data_float`.
     pub pixels_as_float: bool,
+    /// Whether `image_data_uint8` is PNG.
     pub compress: bool,
+    /// Image width, pixels.
     #[serde(deserialize_with = "lenient::int")]
     pub width: u32,
+    /// Image height, pixels.
     #[serde(deserialize_with = "lenient::int")]
     pub height: u32,
+    /// The [`image_type`] rendered.
     #[serde(deserialize_with = "lenient::int")]
     pub image_type: i32,
 }
@@ -237,14 +296,20 @@ pub struct ImageResponse {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CollisionInfo {
+    /// Whether the vehicle has hit anything since the last reset.
     pub has_collided: bool,
+    /// Surface normal at the impact (`skyfollow serve`: zero).
     pub normal: Vector3r,
+    /// Where the impact was, NED metres.
     pub impact_point: Vector3r,
+    /// The vehicle's position at the impact, NED metres.
     pub position: Vector3r,
+    /// How deep the vehicle went into the object, metres.
     pub penetration_depth: f32,
     /// Nanoseconds.
     #[serde(deserialize_with = "lenient::int")]
     pub time_stamp: u64,
+    /// Name of the object hit.
     pub object_name: String,
     /// -1 means none.
     #[serde(deserialize_with = "lenient::int")]
@@ -266,14 +331,21 @@ impl Default for CollisionInfo {
     }
 }
 
+/// The vehicle's motion (`getMultirotorState().kinematics_estimated`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct KinematicsState {
+    /// NED position, metres.
     pub position: Vector3r,
+    /// Orientation.
     pub orientation: Quaternionr,
+    /// World-frame NED velocity, m/s.
     pub linear_velocity: Vector3r,
+    /// Body rates, rad/s (`z_val` is the yaw rate).
     pub angular_velocity: Vector3r,
+    /// World-frame acceleration, m/s^2.
     pub linear_acceleration: Vector3r,
+    /// Angular acceleration, rad/s^2.
     pub angular_acceleration: Vector3r,
 }
 
@@ -281,18 +353,29 @@ pub struct KinematicsState {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RCData {
+    /// When the RC input was read, nanoseconds.
     #[serde(deserialize_with = "lenient::int")]
     pub timestamp: u64,
+    /// Pitch stick input.
     pub pitch: f32,
+    /// Roll stick input.
     pub roll: f32,
+    /// Throttle stick input.
     pub throttle: f32,
+    /// Yaw stick input.
     pub yaw: f32,
+    /// Left auxiliary axis.
     pub left_z: f32,
+    /// Right auxiliary axis.
     pub right_z: f32,
+    /// Switch positions, one bit each.
     #[serde(deserialize_with = "lenient::int")]
     pub switches: u32,
+    /// The controller's vendor id.
     pub vendor_id: String,
+    /// Whether an RC controller was set up.
     pub is_initialized: bool,
+    /// Whether this reading is usable.
     pub is_valid: bool,
 }
 
@@ -300,27 +383,39 @@ pub struct RCData {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MultirotorState {
+    /// The latest collision since the last reset.
     pub collision: CollisionInfo,
+    /// Position, orientation and velocities.
     pub kinematics_estimated: KinematicsState,
+    /// The position as latitude, longitude and altitude.
     pub gps_location: GeoPoint,
+    /// Simulated time of the state, nanoseconds.
     #[serde(deserialize_with = "lenient::int")]
     pub timestamp: u64,
+    /// A [`landed_state`] number.
     #[serde(deserialize_with = "lenient::int")]
     pub landed_state: i32,
+    /// RC input (defaults from `skyfollow serve`).
     pub rc_data: RCData,
 }
 
+/// AirSim's `Box2D`: an axis-aligned box in image pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Box2D {
+    /// Top-left corner.
     pub min: Vector2r,
+    /// Bottom-right corner.
     pub max: Vector2r,
 }
 
+/// AirSim's `Box3D`: an axis-aligned box in metres.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Box3D {
+    /// Corner with the smallest coordinates.
     pub min: Vector3r,
+    /// Corner with the largest coordinates.
     pub max: Vector3r,
 }
 
@@ -329,18 +424,25 @@ pub struct Box3D {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct DetectionInfo {
+    /// The detected mesh's name.
     pub name: String,
+    /// Where it is on the globe.
     pub geo_point: GeoPoint,
+    /// Its box in the camera image, pixels.
     #[serde(rename = "box2D")]
     pub box2d: Box2D,
+    /// Its box relative to the camera, metres.
     #[serde(rename = "box3D")]
     pub box3d: Box3D,
+    /// Its pose relative to the camera.
     pub relative_pose: Pose,
 }
 
+/// A camera's 4x4 projection matrix, row by row.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ProjectionMatrix {
+    /// The rows.
     pub matrix: Vec<Vec<f32>>,
 }
 
@@ -348,8 +450,11 @@ pub struct ProjectionMatrix {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CameraInfo {
+    /// The camera's pose.
     pub pose: Pose,
+    /// Horizontal field of view, degrees.
     pub fov: f32,
+    /// The camera's projection matrix.
     pub proj_mat: ProjectionMatrix,
 }
 

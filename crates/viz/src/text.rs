@@ -122,16 +122,29 @@ mod tests {
         assert!(inked > 50, "only {inked} pixels inked");
     }
 
+    /// `text` drawn at `at` on a `w x h` image whose pixels all start at `bg`.
+    fn drawn(w: u32, h: u32, bg: Rgb<u8>, at: (i32, i32), text: &str) -> RgbImage {
+        let mut img = RgbImage::from_pixel(w, h, bg);
+        draw_text(&mut img, at, 20.0, Rgb([255, 255, 255]), text);
+        img
+    }
+
     #[test]
     fn text_is_clipped_at_the_border() {
-        let mut img = RgbImage::new(10, 10);
-        draw_text(
-            &mut img,
-            (-30, -5),
-            20.0,
-            Rgb([255, 255, 255]),
-            "clipped text",
-        );
-        draw_text(&mut img, (5, 5), 20.0, Rgb([255, 255, 255]), "off the edge");
+        // Text running off each edge of a 10x10 image draws exactly the part
+        // of it that falls inside: the same pixels as the matching 10x10
+        // window of the same text drawn whole on a large image.
+        let bg = Rgb([0, 0, 0]);
+        for (at, text) in [((-30, -5), "clipped text"), ((5, 5), "off the edge")] {
+            let (ox, oy) = (40, 20);
+            let small = drawn(10, 10, bg, at, text);
+            let large = drawn(300, 60, bg, (at.0 + ox, at.1 + oy), text);
+            let window = image::imageops::crop_imm(&large, ox as u32, oy as u32, 10, 10).to_image();
+            assert!(
+                small.pixels().any(|p| *p != bg),
+                "{text:?} at {at:?} leaves the image blank"
+            );
+            assert_eq!(small, window, "{text:?} at {at:?}: clipped pixels differ");
+        }
     }
 }

@@ -14,6 +14,8 @@ pub struct Connection {
 }
 
 impl Connection {
+    /// Wraps a connected stream (Nagle off: requests go out at once); `limits`
+    /// bound what the peer may send.
     pub fn new(stream: TcpStream, limits: Limits) -> Self {
         let peer = stream
             .peer_addr()

@@ -20,6 +20,7 @@ pub struct Decoder {
 }
 
 impl Decoder {
+    /// An empty decoder that rejects messages beyond `limits`.
     pub fn new(limits: Limits) -> Self {
         Self {
             buf: Vec::new(),

@@ -50,7 +50,9 @@ pub enum RpcError {
     /// that `{:#}` does not repeat it).
     #[error("{context}: {cause}")]
     Io {
+        /// What was being done, e.g. `no AirSim server at 127.0.0.1:41451`.
         context: String,
+        /// The underlying I/O error.
         cause: std::io::Error,
     },
     /// The byte stream is broken (not msgpack): the connection is lost.
@@ -59,19 +61,57 @@ pub enum RpcError {
     /// A well-formed msgpack value that is not a valid RPC message; the
     /// stream goes on. `id` is the request's msgid when it could be read.
     #[error("invalid msgpack-RPC message: {detail}")]
-    InvalidMessage { id: Option<u32>, detail: String },
+    InvalidMessage {
+        /// The request's msgid, when it could be read.
+        id: Option<u32>,
+        /// What is wrong with it.
+        detail: String,
+    },
+    /// A message over [`Limits::max_message_bytes`], or announcing more
+    /// entries than that many bytes could hold.
     #[error("message too large: {size} bytes (or entries) exceeds the limit of {limit}")]
-    TooLarge { size: usize, limit: usize },
+    TooLarge {
+        /// Bytes (or entries) the message announced.
+        size: usize,
+        /// The limit it exceeds.
+        limit: usize,
+    },
+    /// A message nested deeper than [`Limits::max_depth`].
     #[error("message nested deeper than the limit of {limit} arrays/maps")]
-    TooDeep { limit: usize },
+    TooDeep {
+        /// The depth limit.
+        limit: usize,
+    },
+    /// No answer within the call timeout; the client drops the connection
+    /// and reconnects on the next call.
     #[error("`{method}` got no answer within {after:?}")]
-    Timeout { method: String, after: Duration },
+    Timeout {
+        /// The call that went unanswered.
+        method: String,
+        /// How long it waited.
+        after: Duration,
+    },
+    /// The peer closed the stream; the text says when (e.g. before which
+    /// call was answered).
     #[error("the peer closed the connection{0}")]
     Closed(String),
+    /// The server answered with an error value (an unknown method, bad
+    /// arguments); the connection stays usable.
     #[error("the server answered `{method}` with an error: {message}")]
-    Remote { method: String, message: String },
+    Remote {
+        /// The call that failed.
+        method: String,
+        /// The server's error text.
+        message: String,
+    },
+    /// The answer did not have the expected shape or value.
     #[error("unexpected answer to `{method}`: {detail}")]
-    BadResult { method: String, detail: String },
+    BadResult {
+        /// The call answered.
+        method: String,
+        /// What was expected and what came.
+        detail: String,
+    },
 }
 
 impl RpcError {
@@ -93,20 +133,31 @@ const NOTIFY: u64 = 2;
 /// One msgpack-RPC message.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Message {
+    /// `[0, msgid, method, params]`: a call that expects a response.
     Request {
+        /// Matches the call to its response.
         id: u32,
+        /// The method's wire name (`simGetImages`).
         method: String,
+        /// Positional arguments.
         params: Vec<Value>,
     },
+    /// `[1, msgid, error, result]`: the answer to a request.
     /// `id` is `None` only in the error a server sends for a frame it could
     /// not parse at all (it has no id to answer).
     Response {
+        /// The request's msgid.
         id: Option<u32>,
+        /// Nil on success, else the error (AirSim sends a string).
         error: Value,
+        /// The return value (nil on error).
         result: Value,
     },
+    /// `[2, method, params]`: a call that expects no response.
     Notify {
+        /// The method's wire name.
         method: String,
+        /// Positional arguments.
         params: Vec<Value>,
     },
 }

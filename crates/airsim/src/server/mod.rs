@@ -38,11 +38,15 @@ use world::ServedWorld;
 /// Why the server could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
+    /// The address could not be bound (in use, not local, bad syntax).
     #[error("cannot listen on {addr}")]
     Bind {
+        /// The address asked for.
         addr: String,
+        /// Why binding failed.
         source: std::io::Error,
     },
+    /// The embedded simulator could not reset the world for the seed.
     #[error(transparent)]
     Sim(#[from] SimError),
 }
@@ -93,6 +97,8 @@ impl Server {
         })
     }
 
+    /// The address the server listens on (the port chosen by the OS when bound
+    /// to port 0).
     pub fn local_addr(&self) -> SocketAddr {
         self.listener
             .local_addr()
@@ -141,6 +147,7 @@ impl Server {
 }
 
 impl ServerHandle {
+    /// The address the running server listens on.
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
     }

@@ -11,6 +11,7 @@ use skyfollow_sim::camera::raycast::SimdPath;
 use skyfollow_sim::{EmbeddedSim, ImageType, SimConfig, Simulator, VelocityCommand};
 use std::time::Instant;
 
+/// The benchmarks of `skyfollow bench`, one subcommand each.
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Simulator steps per second: apply one 0.25 s command at the physics
@@ -25,6 +26,7 @@ pub enum BenchCommand {
     Detect(super::detect::BenchDetectArgs),
 }
 
+/// Runs the chosen benchmark.
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Sim(b) => bench_sim(b),
@@ -38,9 +40,11 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
 pub struct Timer(Instant);
 
 impl Timer {
+    /// Starts timing now.
     pub fn start() -> Self {
         Timer(Instant::now())
     }
+    /// Seconds since [`Timer::start`].
     pub fn seconds(&self) -> f64 {
         self.0.elapsed().as_secs_f64()
     }
@@ -57,13 +61,16 @@ pub fn report(json: bool, result: &Value) {
     }
 }
 
+/// Options of `skyfollow bench sim`.
 #[derive(Args)]
 pub struct SimBench {
     /// A built-in world or a world file.
     #[arg(long, default_value = "hallway")]
     pub world: String,
+    /// Camera width in pixels.
     #[arg(long, default_value_t = 84)]
     pub width: usize,
+    /// Camera height in pixels.
     #[arg(long, default_value_t = 84)]
     pub height: usize,
     /// Measured steps (after 200 warm-up steps).

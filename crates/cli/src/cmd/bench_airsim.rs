@@ -10,6 +10,7 @@ use skyfollow_airsim::{AirSimConfig, AirSimSim, Server};
 use skyfollow_sim::{EmbeddedSim, SimConfig, Simulator};
 use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConfig};
 
+/// Options of `skyfollow bench airsim`.
 #[derive(Args)]
 pub struct AirsimBench {
     /// A built-in world or a world file.
@@ -51,6 +52,9 @@ fn rate<S: Simulator>(sim: S, steps: u64, period: f32) -> anyhow::Result<f64> {
     Ok(steps as f64 / timer.seconds())
 }
 
+/// Times the in-process backend, then the AirSim backend against the same
+/// world served paused on an ephemeral loopback port; reports both steps/s
+/// and the RPC overhead per step.
 pub fn run(b: AirsimBench) -> anyhow::Result<()> {
     if b.steps == 0 {
         anyhow::bail!("--steps 0: expected at least 1 measured step");

@@ -2,6 +2,8 @@
 
 use clap::Args;
 
+/// Options of `skyfollow bench train`: the batch, observation shape and
+/// learner to time.
 #[derive(Args)]
 pub struct TrainArgs {
     /// Transitions per update.
@@ -43,6 +45,7 @@ fn parse_precision(s: &str) -> Result<skyfollow_agent::Precision, String> {
         .map_err(|_| format!("{s:?}: expected f32 or bf16"))
 }
 
+/// Times the D3QN update and batch-1 action selection and reports them.
 pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let opts = skyfollow_agent::bench::TrainBenchOptions {
         batch: a.batch,

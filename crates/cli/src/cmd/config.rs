@@ -2,6 +2,7 @@
 
 use clap::Args;
 
+/// Options of `skyfollow config`.
 #[derive(Args)]
 pub struct ConfigArgs {
     /// Print every setting with its default and meaning (a valid config file).
@@ -9,6 +10,8 @@ pub struct ConfigArgs {
     pub print_defaults: bool,
 }
 
+/// Prints `configs/defaults.toml` (embedded in the binary) with
+/// `--print-defaults`.
 pub fn run(a: ConfigArgs) -> anyhow::Result<()> {
     if !a.print_defaults {
         anyhow::bail!("nothing to do: try `skyfollow config --print-defaults`");

@@ -18,6 +18,7 @@ const SIMULATOR_ONLY: &[(&str, &str)] = &[
     ("airsim-detections", "a running AirSim server"),
 ];
 
+/// Where the SSDLite model comes from (shared by `detect` and `bench detect`).
 #[derive(Args)]
 pub struct ModelArgs {
     /// The frozen graph [default: ssdlite/frozen_inference_graph.pb in the
@@ -29,6 +30,7 @@ pub struct ModelArgs {
     models_dir: Option<PathBuf>,
 }
 
+/// Options of `skyfollow detect`.
 #[derive(Args)]
 pub struct DetectArgs {
     /// Detector to run. Picture files have only colour, so only `ssdlite`
@@ -95,6 +97,8 @@ fn annotated_path(out_dir: &Path, image: &Path) -> PathBuf {
     out_dir.join(format!("{stem}.detections.png"))
 }
 
+/// Runs the detector on each picture, prints the boxes (text or JSON) and
+/// writes the annotated copies.
 pub fn run(args: DetectArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.out_dir {
         let mut seen = HashSet::new();
@@ -158,6 +162,7 @@ pub fn run(args: DetectArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Options of `skyfollow bench detect`.
 #[derive(Args)]
 pub struct BenchDetectArgs {
     /// Print one JSON object instead of text.

@@ -7,6 +7,7 @@ use skyfollow_sim::{EmbeddedSim, ImageType, SimConfig, Simulator};
 use skyfollow_viz::{preview, MapView};
 use std::path::PathBuf;
 
+/// Options of `skyfollow preview`.
 #[derive(Args)]
 pub struct PreviewArgs {
     /// A built-in world (simple, hallway, tiny) or the path of a world file.
@@ -26,6 +27,8 @@ pub struct PreviewArgs {
     pub out: PathBuf,
 }
 
+/// Resets the world for the seed, takes off, renders the camera images and
+/// writes them above the top-down map as one PNG.
 pub fn run(a: PreviewArgs) -> anyhow::Result<()> {
     let is_png = a
         .out

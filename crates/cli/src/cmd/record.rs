@@ -9,11 +9,13 @@ use skyfollow_train::setup::build_env;
 use skyfollow_viz::{record_episode, world_map, write_gif, RecordStyle};
 use std::path::PathBuf;
 
+/// Options of `skyfollow record`.
 #[derive(Args)]
 pub struct RecordArgs {
     /// `random`, `servo`, or a trained policy file (`*.safetensors`).
     #[arg(long)]
     pub policy: String,
+    /// World, config and backend, as for `eval`.
     #[command(flatten)]
     pub task: TaskArgs,
     /// Episode seed.
@@ -27,6 +29,7 @@ pub struct RecordArgs {
     pub out: PathBuf,
 }
 
+/// Flies one episode with the policy and writes it as an animated GIF.
 pub fn run(a: RecordArgs) -> anyhow::Result<()> {
     let mut cfg = a.task.resolve_for_policy(&a.policy)?;
     if let Some(n) = a.steps {

@@ -5,6 +5,7 @@ use anyhow::Context;
 use skyfollow_airsim::Server;
 use skyfollow_sim::{EmbeddedSim, SimConfig};
 
+/// Options of `skyfollow serve`.
 #[derive(clap::Args)]
 pub struct ServeArgs {
     /// World: a builtin name (simple, hallway, tiny) or a world TOML file.
@@ -27,6 +28,8 @@ pub struct ServeArgs {
     pub paused: bool,
 }
 
+/// Loads the world, binds the address, prints it (`listening on ADDR`, the
+/// first line on stdout) and serves until the process ends.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut cfg = SimConfig::default();
     if let Some(w) = args.width {

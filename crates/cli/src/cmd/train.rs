@@ -11,8 +11,11 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+/// Options of `skyfollow train`: a new run from a config and overrides,
+/// or `--resume` of an existing one.
 #[derive(Args)]
 pub struct TrainArgs {
+    /// World, config and backend of the run.
     #[command(flatten)]
     pub task: TaskArgs,
     /// Exploration strategy: epsilon, adaptive-epsilon or convergence; overrides the config.
@@ -35,6 +38,9 @@ pub struct TrainArgs {
     pub stop_at: Option<u64>,
 }
 
+/// Trains (or resumes) with a Ctrl-C handler that checkpoints; a finished
+/// run's final evaluation is printed beside `servo` and `random` on the same
+/// episodes.
 pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let interrupt = Arc::new(AtomicBool::new(false));
     {
