@@ -1,9 +1,9 @@
-//! The simulator side of skyfollow's loop.
+//! The simulator side of skyfollow's loop (docs/design.md, "The loop").
 //!
 //! ```text
-//! Simulator ──Frame──▶ Detector ──▶ FollowTask ──▶ Agent
-//!     ▲                                              │
-//!     └────────── VelocityCommand ◀── ActionTable ◀──┘
+//! Simulator ──Frame──▶ Detector ──▶ FollowEnv ──▶ Agent
+//!     ▲                                             │
+//!     └────────── VelocityCommand ◀── action table ◀┘
 //! ```
 //!
 //! [`api`] is the backend-independent contract (the [`Simulator`] trait,

@@ -1,5 +1,6 @@
 //! The follow task: turns any [`skyfollow_sim::Simulator`] into a
-//! Gymnasium-style environment, and evaluates policies on it.
+//! Gymnasium-style environment, and evaluates policies on it
+//! (docs/design.md, "The task" and "Measuring a follower").
 //!
 //! ```text
 //! Simulator ──Frame──▶ Detector ──Detection──▶ FollowEnv ──Observation──▶ Policy

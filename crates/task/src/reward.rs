@@ -1,4 +1,5 @@
-//! The reward of DESIGN.md, one pure function so tests can pin it down.
+//! The reward of docs/design.md ("The task"), one pure function so tests
+//! can pin it down.
 
 use crate::config::RewardConfig;
 use crate::detector::Detection;
