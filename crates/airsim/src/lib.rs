@@ -26,6 +26,8 @@
 //! (`skyfollow serve --world W --width N --height N`); the backend learns the
 //! camera from the server at connect.
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod client;
 pub mod detector;

@@ -131,9 +131,10 @@ mod tests {
 
     #[test]
     fn text_is_clipped_at_the_border() {
-        // Text running off each edge of a 10x10 image draws exactly the part
-        // of it that falls inside: the same pixels as the matching 10x10
-        // window of the same text drawn whole on a large image.
+        // Text running off each edge of a 10x10 image draws the part of it
+        // that falls inside: the pixels of the matching 10x10 window of the
+        // same text drawn whole on a large image (within 1 per channel: the
+        // shifted caret rounds differently in the last bits).
         let bg = Rgb([0, 0, 0]);
         for (at, text) in [((-30, -5), "clipped text"), ((5, 5), "off the edge")] {
             let (ox, oy) = (40, 20);
@@ -144,7 +145,12 @@ mod tests {
                 small.pixels().any(|p| *p != bg),
                 "{text:?} at {at:?} leaves the image blank"
             );
-            assert_eq!(small, window, "{text:?} at {at:?}: clipped pixels differ");
+            for ((x, y, p), q) in small.enumerate_pixels().zip(window.pixels()) {
+                assert!(
+                    p.0.iter().zip(q.0).all(|(a, b)| a.abs_diff(b) <= 1),
+                    "{text:?} at {at:?}: pixel ({x}, {y}) is {p:?}, drawn whole {q:?}"
+                );
+            }
         }
     }
 }

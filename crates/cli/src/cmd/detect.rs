@@ -97,8 +97,8 @@ fn annotated_path(out_dir: &Path, image: &Path) -> PathBuf {
     out_dir.join(format!("{stem}.detections.png"))
 }
 
-/// Runs the detector on each picture, prints the boxes (text or JSON) and
-/// writes the annotated copies.
+/// Runs the detector on each picture and prints the boxes (text or JSON);
+/// with `--out-dir`, also writes annotated copies.
 pub fn run(args: DetectArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.out_dir {
         let mut seen = HashSet::new();
