@@ -392,7 +392,7 @@ impl Trainer {
             mean_follow_distance: stats.mean_follow_distance(),
             epsilon: get("epsilon"),
             explore_fraction: get("explore_fraction"),
-            convergence_error: get("convergence_error"),
+            convergence_error: get("mean_convergence_error"),
             loss: if self.state.loss_count == 0 {
                 f64::NAN
             } else {
