@@ -3,7 +3,7 @@
 use crate::conv::ConvImpl;
 use crate::explore::{argmax, Exploration, QSource};
 use crate::fused::{Actor, NetLayout};
-use crate::io::{load_f32_tensors, load_metadata, save_f32_tensors, write_atomic};
+use crate::io::{f32_tensors_from_bytes, read_metadata, save_f32_tensors, write_atomic};
 use crate::learner::{Learner, Net, UpdateStats};
 use crate::qnet::{param_shapes, ObsShape, PARAM_NAMES};
 use crate::replay::{u8_to_unit, Batch, ReplayBuffer};
@@ -104,6 +104,8 @@ impl Agent {
         device: &Device,
     ) -> Result<Self, AgentError> {
         cfg.validate()?;
+        crate::qnet::check_network(shape, n_actions).map_err(AgentError::Config)?;
+        cfg.check_replay(shape.frame_len())?;
         let conv = ConvImpl::resolve(cfg.conv, device);
         let learner = Learner::new(&cfg, shape, n_actions, conv, device, &mut stream(seed, 0))?;
         let exploration = crate::explore::from_config(&cfg.exploration, total_steps)?;
@@ -320,8 +322,20 @@ impl Agent {
     /// agent built with the same config, shape and action count. Without a
     /// saved replay buffer the buffer is left as it is (resume is then not exact).
     pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), AgentError> {
+        self.load_checkpoint_from(dir, |p| std::fs::read(p).map_err(|e| AgentError::io(p, e)))
+    }
+
+    /// [`Self::load_checkpoint`] with the files' bytes from `read` (given
+    /// each file's path under `dir`), so that damaged checkpoints can be fed
+    /// from memory (the checkpoint fuzz target). On error the agent may be
+    /// partly restored: build a fresh one before trying again.
+    pub fn load_checkpoint_from(
+        &mut self,
+        dir: &Path,
+        mut read: impl FnMut(&Path) -> Result<Vec<u8>, AgentError>,
+    ) -> Result<(), AgentError> {
         let p = dir.join("agent_state.json");
-        let bytes = std::fs::read(&p).map_err(|e| AgentError::io(&p, e))?;
+        let bytes = read(&p)?;
         let st: AgentState = serde_json::from_slice(&bytes)
             .map_err(|e| AgentError::Format(format!("{}: {e}", p.display())))?;
         if st.version != CHECKPOINT_VERSION {
@@ -354,15 +368,18 @@ impl Agent {
             (Net::Online, "online.safetensors"),
             (Net::Target, "target.safetensors"),
         ] {
-            let p = read_params(&dir.join(file), &shapes)?;
+            let path = dir.join(file);
+            let p = read_params(&read(&path)?, &path.display().to_string(), &shapes)?;
             self.learner.set_params(which, &p)?;
         }
-        let (opt, _) = load_f32_tensors(&dir.join("optimizer.safetensors"))?;
-        let mut opt = opt;
+        let path = dir.join("optimizer.safetensors");
+        let (mut opt, _) = f32_tensors_from_bytes(&read(&path)?, &path.display().to_string())?;
         self.learner
             .restore_optimizer(st.adam_steps, |k| opt.remove(k).map(|(_, d)| d))?;
         if st.has_replay {
-            self.replay.load(&dir.join("replay.safetensors"))?;
+            let path = dir.join("replay.safetensors");
+            self.replay
+                .load_bytes(&read(&path)?, &path.display().to_string())?;
         }
         self.exploration.load_state(&st.exploration)?;
         self.act_rng = st.act_rng.restore()?;
@@ -400,11 +417,15 @@ impl Agent {
     }
 }
 
-/// The parameters in a network file, in [`PARAM_NAMES`] order, checking
-/// every name and shape against `shapes`.
-fn read_params(path: &Path, shapes: &[Vec<usize>]) -> Result<Vec<Vec<f32>>, AgentError> {
-    let (mut t, _) = load_f32_tensors(path)?;
-    let err = |m: String| AgentError::Format(format!("{}: {m}", path.display()));
+/// The parameters in a network file's bytes, in [`PARAM_NAMES`] order,
+/// checking every name and shape against `shapes`; `origin` names the file.
+fn read_params(
+    bytes: &[u8],
+    origin: &str,
+    shapes: &[Vec<usize>],
+) -> Result<Vec<Vec<f32>>, AgentError> {
+    let (mut t, _) = f32_tensors_from_bytes(bytes, origin)?;
+    let err = |m: String| AgentError::Format(format!("{origin}: {m}"));
     PARAM_NAMES
         .iter()
         .zip(shapes)
@@ -436,20 +457,25 @@ impl Policy {
     /// and `record` can fit the task to the file; the keys are the ones
     /// [`Agent::save_weights`] writes.
     pub fn file_shape(path: &Path) -> Result<(ObsShape, usize), AgentError> {
-        let meta = load_metadata(path)?;
+        let f = std::fs::File::open(path).map_err(|e| AgentError::io(path, e))?;
+        Self::shape_of(f, &path.display().to_string())
+    }
+
+    /// [`Self::file_shape`] of the policy file `r` reads (only its header is
+    /// read); `origin` names it in errors.
+    pub fn shape_of(r: impl std::io::Read, origin: &str) -> Result<(ObsShape, usize), AgentError> {
+        let meta = read_metadata(r, origin)?;
         let get = |k: &str| meta.get(k).map(String::as_str).unwrap_or("missing");
         if get("format") != POLICY_FORMAT {
             return Err(AgentError::Format(format!(
-                "{}: not a skyfollow D3QN policy (format {:?}, expected {POLICY_FORMAT:?})",
-                path.display(),
+                "{origin}: not a skyfollow D3QN policy (format {:?}, expected {POLICY_FORMAT:?})",
                 get("format")
             )));
         }
         let count = |k: &str| {
             get(k).parse::<usize>().map_err(|_| {
                 AgentError::Format(format!(
-                    "{}: metadata `{k}` = {:?}, expected a count",
-                    path.display(),
+                    "{origin}: metadata `{k}` = {:?}, expected a count",
                     get(k)
                 ))
             })
@@ -459,7 +485,12 @@ impl Policy {
             height: count("height")?,
             width: count("width")?,
         };
-        Ok((shape, count("n_actions")?))
+        let n_actions = count("n_actions")?;
+        // A network too large to build is the file's fault: say so here,
+        // before a caller sizes a task or a buffer after it.
+        crate::qnet::check_network(shape, n_actions)
+            .map_err(|e| AgentError::Format(format!("{origin}: {e}")))?;
+        Ok((shape, n_actions))
     }
 
     /// Loads a policy file written by [`Agent::save_weights`] (or a
@@ -467,21 +498,34 @@ impl Policy {
     /// for observations of `shape` and `n_actions` actions; a mismatch is an
     /// error that names both.
     pub fn load(path: &Path, shape: ObsShape, n_actions: usize) -> Result<Self, AgentError> {
-        let (file_shape, file_actions) = Self::file_shape(path)?;
+        let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
+        Self::from_bytes(&bytes, &path.display().to_string(), shape, n_actions)
+    }
+
+    /// [`Self::load`] from a policy file's bytes; `origin` names it in errors.
+    pub fn from_bytes(
+        bytes: &[u8],
+        origin: &str,
+        shape: ObsShape,
+        n_actions: usize,
+    ) -> Result<Self, AgentError> {
+        let (file_shape, file_actions) = Self::shape_of(bytes, origin)?;
         let show = |s: ObsShape, n: usize| {
             format!("{}x{}x{} with {n} actions", s.frames, s.height, s.width)
         };
         if (file_shape, file_actions) != (shape, n_actions) {
             return Err(AgentError::Format(format!(
-                "{}: policy was trained on observations {}, but this task has {}",
-                path.display(),
+                "{origin}: policy was trained on observations {}, but this task has {}",
                 show(file_shape, file_actions),
                 show(shape, n_actions)
             )));
         }
         let layout = NetLayout::new(shape, n_actions)?;
+        // The tensors first: their sizes are checked against the file's
+        // data before the packed buffer is allocated.
+        let tensors = read_params(bytes, origin, &layout.shapes)?;
         let mut params = vec![0.0; layout.total];
-        layout.pack(&read_params(path, &layout.shapes)?, &mut params)?;
+        layout.pack(&tensors, &mut params)?;
         Ok(Self {
             actor: Actor::new(&layout),
             layout,

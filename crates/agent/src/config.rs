@@ -206,8 +206,12 @@ impl AgentConfig {
         if !(self.adam_eps > 0.0) {
             return bad("adam_eps", self.adam_eps.to_string(), "a positive number");
         }
-        if self.batch_size == 0 {
-            return bad("batch_size", "0".into(), "at least 1");
+        if self.batch_size == 0 || self.batch_size > MAX_BATCH_SIZE {
+            return bad(
+                "batch_size",
+                self.batch_size.to_string(),
+                &format!("1 to {MAX_BATCH_SIZE}"),
+            );
         }
         if self.buffer_size < 2 {
             return bad("buffer_size", self.buffer_size.to_string(), "at least 2");
@@ -239,6 +243,34 @@ impl AgentConfig {
             );
         }
         self.exploration.validate()
+    }
+}
+
+/// The largest batch: a batch of 84x84x4 observations takes `2 * 113 kB`
+/// per transition as f32, so 4096 is about 1 GiB before activations.
+pub const MAX_BATCH_SIZE: usize = 4096;
+/// The most memory the replay buffer may grow to: 16 GiB, two thirds of the
+/// 24 GiB machines this runs on. It grows as it fills, so a buffer past
+/// this would fail hours into a run rather than at the start.
+pub const MAX_REPLAY_BYTES: u64 = 16 << 30;
+
+impl AgentConfig {
+    /// Checks that a full replay buffer of `frame_len`-byte frames fits
+    /// [`MAX_REPLAY_BYTES`]; the error names `agent.buffer_size` and the limit.
+    pub fn check_replay(&self, frame_len: usize) -> Result<(), crate::AgentError> {
+        // A frame, its action (u32), reward (f32) and flags (u8).
+        let per = frame_len as u64 + 9;
+        let need = (self.buffer_size as u64).saturating_mul(per);
+        if need > MAX_REPLAY_BYTES {
+            return Err(crate::AgentError::Config(format!(
+                "agent.buffer_size = {}: expected at most {} frames of {frame_len} bytes ({:.1} GiB full, over the limit of {} GiB)",
+                self.buffer_size,
+                MAX_REPLAY_BYTES / per,
+                need as f64 / (1u64 << 30) as f64,
+                MAX_REPLAY_BYTES >> 30
+            )));
+        }
+        Ok(())
     }
 }
 

@@ -20,8 +20,10 @@ pub enum AgentError {
         path: PathBuf,
         source: std::io::Error,
     },
+    /// candle's error without the backtrace candle attaches when
+    /// `RUST_BACKTRACE` is set: a user-facing message, not a debugging dump.
     #[error(transparent)]
-    Candle(#[from] candle_core::Error),
+    Candle(candle_core::Error),
     #[error("safetensors: {0}")]
     SafeTensors(#[from] safetensors::SafeTensorError),
     #[error("json: {0}")]
@@ -55,6 +57,30 @@ pub fn write_atomic(
         .map_err(|e| AgentError::io(&tmp, e))?;
     drop(w);
     std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))
+}
+
+impl From<candle_core::Error> for AgentError {
+    fn from(e: candle_core::Error) -> Self {
+        AgentError::Candle(without_backtrace(e))
+    }
+}
+
+/// `e` with candle's `WithBacktrace` wrappers removed (they sit outermost or
+/// under context wrappers, whose messages are kept).
+pub fn without_backtrace(e: candle_core::Error) -> candle_core::Error {
+    use candle_core::Error as E;
+    match e {
+        E::WithBacktrace { inner, .. } => without_backtrace(*inner),
+        E::Context { inner, context } => E::Context {
+            inner: Box::new(without_backtrace(*inner)),
+            context,
+        },
+        E::WithPath { inner, path } => E::WithPath {
+            inner: Box::new(without_backtrace(*inner)),
+            path,
+        },
+        other => other,
+    }
 }
 
 impl From<std::io::Error> for AgentError {
@@ -133,21 +159,30 @@ pub fn deterministic_header(mut bytes: Vec<u8>) -> Vec<u8> {
 
 /// Reads only the metadata of a safetensors file (its header, not the tensors).
 pub fn load_metadata(path: &Path) -> Result<std::collections::HashMap<String, String>, AgentError> {
+    let f = std::fs::File::open(path).map_err(|e| AgentError::io(path, e))?;
+    read_metadata(f, &path.display().to_string())
+}
+
+/// The metadata of the safetensors file `r` reads, consuming only its
+/// header; `origin` names the file in errors.
+pub fn read_metadata(
+    r: impl std::io::Read,
+    origin: &str,
+) -> Result<std::collections::HashMap<String, String>, AgentError> {
     use std::io::Read;
-    let bad =
-        |e: String| AgentError::Format(format!("{}: not a safetensors file: {e}", path.display()));
-    let mut f = std::fs::File::open(path).map_err(|e| AgentError::io(path, e))?;
+    let bad = |e: String| AgentError::Format(format!("{origin}: not a safetensors file: {e}"));
+    let mut r = r;
     let mut len = [0u8; 8];
-    f.read_exact(&mut len).map_err(|e| bad(e.to_string()))?;
+    r.read_exact(&mut len).map_err(|e| bad(e.to_string()))?;
     let n = u64::from_le_bytes(len);
     // safetensors caps its header at 100 MB; refuse anything larger before allocating.
     if n > 100_000_000 {
         return Err(bad(format!("header of {n} bytes")));
     }
     let mut text = Vec::new();
-    f.take(n)
+    r.take(n)
         .read_to_end(&mut text)
-        .map_err(|e| AgentError::io(path, e))?;
+        .map_err(|e| bad(e.to_string()))?;
     // The header is JSON: `{"__metadata__": {key: value}, tensor: {...}, ...}`.
     #[derive(serde::Deserialize)]
     struct Header {
@@ -158,28 +193,32 @@ pub fn load_metadata(path: &Path) -> Result<std::collections::HashMap<String, St
     Ok(h.metadata)
 }
 
+/// Every f32 tensor and the metadata, as [`f32_tensors_from_bytes`] returns them.
+pub type F32Tensors = (
+    std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
+    std::collections::HashMap<String, String>,
+);
+
 /// Reads every f32 tensor and the metadata of a safetensors file.
-pub fn load_f32_tensors(
-    path: &Path,
-) -> Result<
-    (
-        std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
-        std::collections::HashMap<String, String>,
-    ),
-    AgentError,
-> {
+pub fn load_f32_tensors(path: &Path) -> Result<F32Tensors, AgentError> {
     let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
-    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| {
-        AgentError::Format(format!("{}: not a safetensors file: {e}", path.display()))
-    })?;
+    f32_tensors_from_bytes(&bytes, &path.display().to_string())
+}
+
+/// Every f32 tensor and the metadata of a safetensors file's bytes;
+/// `origin` names the file in errors.
+pub fn f32_tensors_from_bytes(bytes: &[u8], origin: &str) -> Result<F32Tensors, AgentError> {
+    let bad = |e: safetensors::SafeTensorError| {
+        AgentError::Format(format!("{origin}: not a safetensors file: {e}"))
+    };
+    let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(bad)?;
     let meta = header.metadata().clone().unwrap_or_default();
-    let st = safetensors::SafeTensors::deserialize(&bytes)?;
+    let st = safetensors::SafeTensors::deserialize(bytes).map_err(bad)?;
     let mut out = std::collections::HashMap::new();
     for (name, view) in st.tensors() {
         if view.dtype() != safetensors::Dtype::F32 {
             return Err(AgentError::Format(format!(
-                "{}: tensor {name:?} is {:?}, expected F32",
-                path.display(),
+                "{origin}: tensor {name:?} is {:?}, expected F32",
                 view.dtype()
             )));
         }

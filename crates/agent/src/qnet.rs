@@ -34,6 +34,70 @@ pub const CONV_LAYERS: [(usize, usize, usize); 3] = [(32, 8, 4), (64, 4, 2), (64
 /// Width of the hidden layer of each stream.
 pub const HIDDEN: usize = 512;
 
+/// The smallest observation side the trunk takes (8x8/4, 4x4/2, 3x3/1).
+pub const MIN_SIDE: usize = 36;
+/// The most parameters one network may have: 2^28 f32 values, 1 GiB. The
+/// learner keeps about six buffers that size (online, target, gradients,
+/// two Adam moments, the packed copy), so this is what a 24 GiB machine can
+/// hold with room for the replay buffer; Nature-DQN at 84x84 has 1.7M.
+pub const MAX_PARAMS: usize = 1 << 28;
+
+/// Checks that a network for `shape` and `n_actions` can be built and
+/// afforded, before anything is allocated; returns its parameter count.
+/// The error says which size is wrong and the limit (sizes come from
+/// configs and policy files, so they are user input).
+pub fn check_network(shape: ObsShape, n_actions: usize) -> std::result::Result<usize, String> {
+    let ObsShape {
+        frames,
+        height,
+        width,
+    } = shape;
+    if frames == 0 || n_actions == 0 {
+        return Err(format!(
+            "observation {frames}x{height}x{width} with {n_actions} actions: expected at least 1 frame and 1 action"
+        ));
+    }
+    if height < MIN_SIDE || width < MIN_SIDE {
+        return Err(format!(
+            "observation {frames}x{height}x{width} is too small for the Nature-DQN trunk: expected height and width of at least {MIN_SIDE}"
+        ));
+    }
+    let too_big = || {
+        format!(
+            "observation {frames}x{height}x{width} with {n_actions} actions needs a network of more than {MAX_PARAMS} parameters (1 GiB of f32), the most this program builds"
+        )
+    };
+    let (mut h, mut w, mut c) = (height, width, frames);
+    let mut params = 0usize;
+    for (o, k, s) in CONV_LAYERS {
+        h = conv_out(h, k, s);
+        w = conv_out(w, k, s);
+        let conv = c
+            .checked_mul(k * k * o)
+            .and_then(|v| v.checked_add(o))
+            .ok_or_else(too_big)?;
+        params = params.checked_add(conv).ok_or_else(too_big)?;
+        c = o;
+    }
+    let flat = c
+        .checked_mul(h)
+        .and_then(|v| v.checked_mul(w))
+        .ok_or_else(too_big)?;
+    for out in [1, n_actions] {
+        let stream = flat
+            .checked_mul(HIDDEN)
+            .and_then(|v| v.checked_add(HIDDEN))
+            .and_then(|v| v.checked_add(out.checked_mul(HIDDEN)?))
+            .and_then(|v| v.checked_add(out))
+            .ok_or_else(too_big)?;
+        params = params.checked_add(stream).ok_or_else(too_big)?;
+    }
+    if params > MAX_PARAMS {
+        return Err(too_big());
+    }
+    Ok(params)
+}
+
 /// Output spatial size of a valid convolution.
 pub fn conv_out(size: usize, kernel: usize, stride: usize) -> usize {
     (size - kernel) / stride + 1

@@ -331,7 +331,12 @@ impl ReplayBuffer {
     /// Loads a buffer saved by [`Self::save`]; its geometry must match this one's.
     pub fn load(&mut self, path: &Path) -> Result<(), AgentError> {
         let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)?;
+        self.load_bytes(&bytes, &path.display().to_string())
+    }
+
+    /// [`Self::load`] from a replay file's bytes; `origin` names it in errors.
+    pub fn load_bytes(&mut self, bytes: &[u8], origin: &str) -> Result<(), AgentError> {
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)?;
         let meta = header.metadata().clone().unwrap_or_default();
         let want = [
             ("frames_per_stack", self.frames_per_stack),
@@ -342,16 +347,15 @@ impl ReplayBuffer {
             let got = meta.get(k).map(String::as_str).unwrap_or("missing");
             if got != v.to_string() {
                 return Err(AgentError::Format(format!(
-                    "{}: replay {k} is {got}, expected {v}",
-                    path.display()
+                    "{origin}: replay {k} is {got}, expected {v}"
                 )));
             }
         }
-        let st = safetensors::SafeTensors::deserialize(&bytes)?;
+        let st = safetensors::SafeTensors::deserialize(bytes)?;
         let get = |name: &str| {
             st.tensor(name)
                 .map(|t| t.data().to_vec())
-                .map_err(|e| AgentError::Format(format!("{}: {name}: {e}", path.display())))
+                .map_err(|e| AgentError::Format(format!("{origin}: {name}: {e}")))
         };
         let frames = get("frames")?;
         let actions: Vec<u32> = get("actions")?
@@ -366,7 +370,7 @@ impl ReplayBuffer {
         let total = u64::from_le_bytes(
             get("total")?
                 .try_into()
-                .map_err(|_| AgentError::Format(format!("{}: bad total", path.display())))?,
+                .map_err(|_| AgentError::Format(format!("{origin}: bad total")))?,
         );
         let n = flags.len();
         if frames.len() != n * self.frame_len
@@ -376,8 +380,7 @@ impl ReplayBuffer {
             || (total as usize) < n
         {
             return Err(AgentError::Format(format!(
-                "{}: inconsistent replay tensors",
-                path.display()
+                "{origin}: inconsistent replay tensors"
             )));
         }
         self.frames = frames;

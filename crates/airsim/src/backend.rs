@@ -243,6 +243,13 @@ impl AirSimSim {
                 self.cfg.addr, r.message
             )));
         }
+        let most = skyfollow_sim::config::MAX_IMAGE_SIDE;
+        if r.width as usize > most || r.height as usize > most {
+            return Err(SimError::Backend(format!(
+                "AirSim at {}: camera {camera:?} is {}x{}: expected at most {most} pixels a side",
+                self.cfg.addr, r.width, r.height
+            )));
+        }
         self.camera = CameraSpec {
             width: r.width as usize,
             height: r.height as usize,
@@ -332,10 +339,24 @@ impl AirSimSim {
     }
 }
 
-/// An image response as a skyfollow image, checking its size.
-fn decode(r: &ImageResponse, t: ImageType, frame: &mut Frame) -> Result<(), String> {
+/// An image response as a skyfollow image, checking its size against the
+/// camera learned at connect (a server's sizes are not trusted: a wrong one
+/// would otherwise reach the observation encoder). Public for the client
+/// fuzz target.
+pub fn decode_image(
+    r: &ImageResponse,
+    t: ImageType,
+    camera: &CameraSpec,
+    frame: &mut Frame,
+) -> Result<(), String> {
     let (w, h) = (r.width as usize, r.height as usize);
     let what = format!("{t:?} image of {w}x{h}");
+    if (w, h) != (camera.width, camera.height) {
+        return Err(format!(
+            "{what}: expected the camera's {}x{}",
+            camera.width, camera.height
+        ));
+    }
     match t {
         ImageType::DepthPerspective | ImageType::DepthPlanar => {
             if r.image_data_float.len() != w * h {
@@ -493,7 +514,7 @@ impl Simulator for AirSimSim {
                 )));
             }
             for (r, t) in responses.iter().zip(&types) {
-                decode(r, *t, &mut frame)
+                decode_image(r, *t, &self.camera, &mut frame)
                     .map_err(|e| SimError::Backend(format!("AirSim at {}: {e}", self.cfg.addr)))?;
             }
         }

@@ -3,6 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The largest camera image side, pixels: a 4096x4096 depth image is 64 MiB
+/// of floats, and every capture renders one or more of them.
+pub const MAX_IMAGE_SIDE: usize = 4096;
+
 /// The embedded simulator's settings (TOML table `[sim]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -91,8 +95,10 @@ impl SimConfig {
             ));
         }
         for (key, v) in [("width", self.width), ("height", self.height)] {
-            if v == 0 || v > 4096 {
-                return Err(format!("sim.{key}: expected 1 to 4096 pixels, got {v}"));
+            if v == 0 || v > MAX_IMAGE_SIDE {
+                return Err(format!(
+                    "sim.{key}: expected 1 to {MAX_IMAGE_SIDE} pixels, got {v}"
+                ));
             }
         }
         Ok(())

@@ -125,6 +125,10 @@ impl Default for ObservationConfig {
     }
 }
 
+/// The most frames one observation stacks: 16 frames of 4096x4096 are
+/// 256 MiB, held several times over (the env, the replay batch).
+pub const MAX_STACK: usize = 16;
+
 /// A configuration value that cannot work, named by its TOML key.
 #[derive(Debug, thiserror::Error)]
 #[error("bad value for `{key}`: {problem}")]
@@ -186,10 +190,19 @@ impl TaskConfig {
                 format!("{}x{}: expected positive sizes", o.width, o.height),
             ));
         }
-        if o.stack == 0 {
+        let most = skyfollow_sim::config::MAX_IMAGE_SIDE;
+        for (key, v) in [
+            ("task.observation.width", o.width),
+            ("task.observation.height", o.height),
+        ] {
+            if v > most {
+                return Err(bad(key, format!("{v}: expected at most {most} pixels")));
+            }
+        }
+        if o.stack == 0 || o.stack > MAX_STACK {
             return Err(bad(
                 "task.observation.stack",
-                "0: expected at least 1 frame",
+                format!("{}: expected 1 to {MAX_STACK} frames", o.stack),
             ));
         }
         if !finite_pos(o.d_max) {

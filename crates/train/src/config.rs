@@ -135,6 +135,10 @@ impl RunConfig {
         self.agent
             .validate()
             .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        let o = &self.task.observation;
+        self.agent
+            .check_replay(o.width * o.height)
+            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
         let t = &self.train;
         if t.total_steps == 0 {
             bail!("bad value for `train.total_steps`: 0: expected a positive number of steps");
@@ -226,6 +230,25 @@ mod tests {
             .unwrap_err()
         );
         assert!(e.contains("task.actions[0].forward"), "{e}");
+    }
+
+    fn refused(text: &str) -> String {
+        format!("{:#}", RunConfig::from_toml(text, "x.toml").unwrap_err())
+    }
+
+    #[test]
+    fn sizes_past_what_the_program_can_afford_are_named_with_their_limit() {
+        // `skyfollow eval` aborted allocating 180 GB for this (issue 18).
+        let e = refused("[sim]\nwidth = 42\nheight = 4294967296\n");
+        assert!(e.contains("sim.height") && e.contains("4096"), "{e}");
+        let e = refused("[task.observation]\nwidth = 42\nheight = 4294967296\n");
+        assert!(e.contains("task.observation.height") && e.contains("4096"), "{e}");
+        let e = refused("[task.observation]\nstack = 1000\n");
+        assert!(e.contains("task.observation.stack") && e.contains("16"), "{e}");
+        let e = refused("[agent]\nbuffer_size = 100000000000\n");
+        assert!(e.contains("agent.buffer_size") && e.contains("16 GiB"), "{e}");
+        let e = refused("[agent]\nbatch_size = 1000000\n");
+        assert!(e.contains("agent.batch_size") && e.contains("4096"), "{e}");
     }
 
     #[test]

@@ -60,9 +60,9 @@ pub struct TrainOutcome {
     pub final_eval: Option<EvalSummary>,
 }
 
-/// The trainer's own counters, saved with each checkpoint.
+/// The trainer's own counters, saved with each checkpoint (`trainer.json`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
-struct TrainerState {
+pub struct TrainerState {
     step: u64,
     episode: u64,
     /// Actions of the episode in flight (replayed on resume).
@@ -75,6 +75,56 @@ struct TrainerState {
     evals_len: u64,
     events_file: String,
     events_len: u64,
+}
+
+impl TrainerState {
+    /// Parses a checkpoint's `trainer.json` (`origin` names it) and checks
+    /// it against the run it resumes, before anything acts on it: the
+    /// episode in flight replays at most `max_steps` actions below
+    /// `n_actions`, the events file is a file of the run directory (resume
+    /// truncates it), and no log is cut back past its current length
+    /// (`file_len` gives it for a file name in the run directory, `None`
+    /// when missing); extending one would pad it with zeros.
+    pub fn from_json(
+        bytes: &[u8],
+        origin: &Path,
+        n_actions: usize,
+        max_steps: usize,
+        file_len: impl Fn(&str) -> Option<u64>,
+    ) -> anyhow::Result<TrainerState> {
+        let at = || format!("bad trainer state {}", origin.display());
+        let st: TrainerState = serde_json::from_slice(bytes).with_context(at)?;
+        let n = st.episode_actions.len();
+        if n > max_steps {
+            bail!("{}: the episode in flight has {n} actions, more than task.max_steps = {max_steps}", at());
+        }
+        if let Some(a) = st.episode_actions.iter().find(|&&a| a as usize >= n_actions) {
+            bail!("{}: action {a} of the episode in flight: expected below {n_actions}", at());
+        }
+        let plain = Path::new(&st.events_file).file_name() == Some(st.events_file.as_ref());
+        if !plain || st.events_file.contains(['/', '\\']) {
+            bail!(
+                "{}: events_file {:?}: expected the name of a file in the run directory",
+                at(),
+                st.events_file
+            );
+        }
+        for (name, len) in [
+            ("metrics.csv", st.metrics_len),
+            ("evals.csv", st.evals_len),
+            (st.events_file.as_str(), st.events_len),
+        ] {
+            match file_len(name) {
+                None => bail!("{}: the run directory has no {name}", at()),
+                Some(have) if len > have => bail!(
+                    "{}: {name} was {len} bytes at the checkpoint, but is {have} bytes now",
+                    at()
+                ),
+                Some(_) => {}
+            }
+        }
+        Ok(st)
+    }
 }
 
 /// The seed of training episode `episode` of a run seeded `seed` (a
@@ -149,9 +199,17 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         )
     })?;
     let ckpt = ckpts.join(latest.trim());
-    let state: TrainerState = serde_json::from_slice(&std::fs::read(ckpt.join("trainer.json"))?)
-        .with_context(|| format!("bad trainer state in {}", ckpt.display()))?;
     let env = build_env(&cfg, &opts.backend)?;
+    let trainer = ckpt.join("trainer.json");
+    let bytes =
+        std::fs::read(&trainer).with_context(|| format!("cannot read {}", trainer.display()))?;
+    let state = TrainerState::from_json(
+        &bytes,
+        &trainer,
+        env.action_count(),
+        cfg.task.max_steps,
+        |name| std::fs::metadata(run_dir.join(name)).ok().map(|m| m.len()),
+    )?;
     let mut agent = new_agent(&cfg, &env)?;
     agent
         .load_checkpoint(&ckpt)
@@ -176,13 +234,18 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
     let [frames, height, width] = env.observation_space().shape;
+    let shape = ObsShape {
+        frames,
+        height,
+        width,
+    };
+    // The observation's sizes are the config's: name its keys.
+    skyfollow_agent::qnet::check_network(shape, env.action_count()).map_err(|e| {
+        anyhow::anyhow!("bad value for `task.observation` (stack, height, width): {e}")
+    })?;
     Ok(Agent::new(
         cfg.agent.clone(),
-        ObsShape {
-            frames,
-            height,
-            width,
-        },
+        shape,
         env.action_count(),
         cfg.train.total_steps,
         cfg.seed,

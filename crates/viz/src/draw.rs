@@ -14,8 +14,11 @@ pub fn put(img: &mut RgbImage, x: i64, y: i64, c: Rgb<u8>) {
 pub fn rect(img: &mut RgbImage, (x0, y0): (f32, f32), (x1, y1): (f32, f32), c: Rgb<u8>) {
     let (xa, xb) = (x0.min(x1).round() as i64, x0.max(x1).round() as i64);
     let (ya, yb) = (y0.min(y1).round() as i64, y0.max(y1).round() as i64);
-    for y in ya..yb.max(ya + 1) {
-        for x in xa..xb.max(xa + 1) {
+    // Only the visible part is visited: a rectangle far larger than the
+    // image costs no more than the image.
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    for y in ya.max(0)..yb.max(ya + 1).min(h) {
+        for x in xa.max(0)..xb.max(xa + 1).min(w) {
             put(img, x, y, c);
         }
     }
@@ -97,5 +100,18 @@ mod tests {
         rect(&mut img, (7.0, 7.0), (9.0, 9.0), red);
         assert_eq!(*img.get_pixel(8, 8), red);
         assert_eq!(*img.get_pixel(9, 9), Rgb([0, 0, 0]));
+    }
+
+    #[test]
+    fn a_rectangle_far_larger_than_the_image_costs_only_the_image() {
+        // A 4e9 m box at 4 px/m made `preview` visit 1.7e10 pixels (issue 18).
+        let mut img = RgbImage::new(10, 10);
+        let red = Rgb([255, 0, 0]);
+        let start = std::time::Instant::now();
+        rect(&mut img, (-1.7e10, 2.0), (1.7e10, 3.0), red);
+        assert!(start.elapsed() < std::time::Duration::from_secs(1));
+        assert_eq!(*img.get_pixel(0, 2), red);
+        assert_eq!(*img.get_pixel(9, 2), red);
+        assert_eq!(*img.get_pixel(5, 3), Rgb([0, 0, 0]));
     }
 }

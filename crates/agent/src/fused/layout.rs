@@ -33,6 +33,7 @@ pub struct NetLayout {
 
 impl NetLayout {
     pub fn new(shape: ObsShape, n_actions: usize) -> Result<Self, AgentError> {
+        crate::qnet::check_network(shape, n_actions).map_err(AgentError::Config)?;
         let shapes =
             param_shapes(shape, n_actions).map_err(|e| AgentError::Config(e.to_string()))?;
         let (flat, _) = trunk_dims(shape).map_err(|e| AgentError::Config(e.to_string()))?;

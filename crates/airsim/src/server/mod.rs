@@ -25,7 +25,7 @@ mod world;
 pub use handlers::{EXTENSION_VERSION, METHODS, SERVER_VERSION};
 pub use world::{PERSON_NAME, VEHICLE_NAME};
 
-use crate::rpc::{encode_result_raw, Connection, Limits, Message, RpcError};
+use crate::rpc::{encode_result_raw, Connection, Decoder, Limits, Message, RpcError};
 use rmpv::Value;
 use skyfollow_sim::{EmbeddedSim, SimError};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -215,73 +215,180 @@ fn error_response(id: Option<u32>, message: String) -> Message {
     }
 }
 
+/// What one received message (or decoding failure) calls for.
+enum Reply {
+    /// Nothing to send (a notify, a stray response, no message yet).
+    Nothing,
+    /// These bytes, now.
+    Now(Vec<u8>),
+    /// An answer held until its motion ends.
+    Later(Deferred),
+    /// The peer closed the connection.
+    Closed,
+    /// The stream cannot be resynchronised: these bytes say why, then close.
+    Fail(Vec<u8>),
+}
+
+fn encoded(message: &Message) -> Vec<u8> {
+    let mut out = Vec::new();
+    message.encode(&mut out);
+    out
+}
+
+/// The server's answer to what the decoder produced: the one place that
+/// maps messages to replies, for sockets ([`serve_connection`]) and for
+/// [`Session`] alike.
+fn reply(world: &mut ServedWorld, received: Result<Message, RpcError>) -> Reply {
+    match received {
+        Ok(Message::Request { id, method, params }) => {
+            match handlers::handle(world, &method, params) {
+                Ok(a) => match a.after_motion {
+                    Some(motion) => Reply::Later(Deferred {
+                        id,
+                        motion,
+                        result: a.result,
+                    }),
+                    None => {
+                        let mut out = Vec::new();
+                        encode_result_raw(id, &a.result, &mut out);
+                        Reply::Now(out)
+                    }
+                },
+                Err(message) => Reply::Now(encoded(&error_response(Some(id), message))),
+            }
+        }
+        Ok(Message::Notify { method, params }) => {
+            // No reply, by definition; errors are dropped.
+            let _ = handlers::handle(world, &method, params);
+            Reply::Nothing
+        }
+        Ok(Message::Response { .. }) => Reply::Nothing,
+        Err(RpcError::InvalidMessage { id, detail }) => {
+            Reply::Now(encoded(&error_response(id, detail)))
+        }
+        Err(RpcError::Closed(_)) => Reply::Closed,
+        Err(e) => Reply::Fail(encoded(&error_response(None, e.to_string()))),
+    }
+}
+
+/// Removes the held answers whose motions have ended, encoded, in order.
+fn finished(world: &ServedWorld, deferred: &mut Vec<Deferred>) -> Vec<Vec<u8>> {
+    let (done, wait): (Vec<_>, Vec<_>) = deferred
+        .drain(..)
+        .partition(|d| world.motion_done(d.motion));
+    *deferred = wait;
+    done.into_iter()
+        .map(|d| {
+            let mut out = Vec::new();
+            encode_result_raw(d.id, &d.result, &mut out);
+            out
+        })
+        .collect()
+}
+
 fn serve_connection(stream: TcpStream, shared: &Shared) {
     let mut conn = Connection::new(stream, shared.limits);
     let mut deferred: Vec<Deferred> = Vec::new();
-    let mut out = Vec::new();
     while !shared.stop.load(Ordering::SeqCst) {
         let wait = if deferred.is_empty() {
             Duration::from_millis(100)
         } else {
             Duration::from_millis(2)
         };
-        let sent = match conn.recv(Some(wait)) {
-            Ok(None) => Ok(()),
-            Ok(Some(Message::Request { id, method, params })) => {
-                let answer = handlers::handle(&mut shared.lock(), &method, params);
-                match answer {
-                    Ok(a) => match a.after_motion {
-                        Some(motion) => {
-                            deferred.push(Deferred {
-                                id,
-                                motion,
-                                result: a.result,
-                            });
-                            Ok(())
-                        }
-                        None => {
-                            out.clear();
-                            encode_result_raw(id, &a.result, &mut out);
-                            conn.send_bytes(&out)
-                        }
-                    },
-                    Err(message) => conn.send(&error_response(Some(id), message)),
+        let received = match conn.recv(Some(wait)) {
+            Ok(None) => None,
+            Ok(Some(m)) => Some(Ok(m)),
+            Err(e) => Some(Err(e)),
+        };
+        if let Some(received) = received {
+            let sent = match reply(&mut shared.lock(), received) {
+                Reply::Nothing => Ok(()),
+                Reply::Now(bytes) => conn.send_bytes(&bytes),
+                Reply::Later(d) => {
+                    deferred.push(d);
+                    Ok(())
                 }
-            }
-            Ok(Some(Message::Notify { method, params })) => {
-                // No reply, by definition; errors are dropped.
-                let _ = handlers::handle(&mut shared.lock(), &method, params);
-                Ok(())
-            }
-            Ok(Some(Message::Response { .. })) => Ok(()),
-            Err(RpcError::InvalidMessage { id, detail }) => conn.send(&error_response(id, detail)),
-            Err(RpcError::Closed(_)) => break,
-            Err(e) => {
-                // The stream cannot be resynchronised: say why, then close.
-                let _ = conn.send(&error_response(None, e.to_string()));
-                conn.shutdown();
+                Reply::Closed => break,
+                Reply::Fail(bytes) => {
+                    let _ = conn.send_bytes(&bytes);
+                    conn.shutdown();
+                    break;
+                }
+            };
+            if sent.is_err() {
                 break;
             }
-        };
-        if sent.is_err() {
-            break;
         }
         if !deferred.is_empty() {
-            let done: Vec<Deferred> = {
-                let w = shared.lock();
-                let (done, wait): (Vec<_>, Vec<_>) =
-                    deferred.drain(..).partition(|d| w.motion_done(d.motion));
-                deferred = wait;
-                done
-            };
-            for d in done {
-                out.clear();
-                encode_result_raw(d.id, &d.result, &mut out);
-                if conn.send_bytes(&out).is_err() {
+            let done = finished(&shared.lock(), &mut deferred);
+            for bytes in done {
+                if conn.send_bytes(&bytes).is_err() {
                     return;
                 }
             }
         }
+    }
+}
+
+/// One connection's handling without a socket: the bytes a client sends in,
+/// the bytes `skyfollow serve` answers out, through the same decoder,
+/// limits and handlers. No clock runs: the world advances only when a
+/// request advances it (`simContinueForTime`), as a paused server's does.
+/// For fuzzing the server (fuzz/) and for tests that need exact bytes.
+pub struct Session {
+    world: ServedWorld,
+    decoder: Decoder,
+    deferred: Vec<Deferred>,
+    closed: bool,
+}
+
+impl Session {
+    /// A session on `sim` reset for `seed`, paused.
+    pub fn new(sim: EmbeddedSim, seed: u64) -> Result<Session, ServeError> {
+        let mut world = ServedWorld::new(sim, seed)?;
+        world.paused = true;
+        Ok(Session {
+            world,
+            decoder: Decoder::new(Limits::default()),
+            deferred: Vec::new(),
+            closed: false,
+        })
+    }
+
+    /// Feeds bytes as one read from the socket; returns what the server
+    /// sends in answer (nothing more once the stream has failed).
+    pub fn feed(&mut self, bytes: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        if self.closed {
+            return out;
+        }
+        self.decoder.feed(bytes);
+        loop {
+            let received = match self.decoder.next_message() {
+                Ok(None) => break,
+                Ok(Some(m)) => Ok(m),
+                Err(e) => Err(e),
+            };
+            match reply(&mut self.world, received) {
+                Reply::Nothing | Reply::Closed => {}
+                Reply::Now(bytes) => out.extend_from_slice(&bytes),
+                Reply::Later(d) => self.deferred.push(d),
+                Reply::Fail(bytes) => {
+                    out.extend_from_slice(&bytes);
+                    self.closed = true;
+                    return out;
+                }
+            }
+            for bytes in finished(&self.world, &mut self.deferred) {
+                out.extend_from_slice(&bytes);
+            }
+        }
+        out
+    }
+
+    /// Whether the stream failed (the server would have closed it).
+    pub fn is_closed(&self) -> bool {
+        self.closed
     }
 }
 

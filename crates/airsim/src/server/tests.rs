@@ -522,3 +522,150 @@ fn the_client_reconnects_after_the_server_restarts() {
     let _h2 = Server::bind(sim, 8, &addr.to_string()).unwrap().spawn();
     assert!(c.ping().unwrap(), "reconnected with back-off");
 }
+
+/// A loopback proxy that keeps a copy of the bytes each way.
+struct Recorder {
+    addr: SocketAddr,
+    to_server: Arc<Mutex<Vec<u8>>>,
+    to_client: Arc<Mutex<Vec<u8>>>,
+}
+
+fn record(h: &ServerHandle) -> Recorder {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let server = h.local_addr();
+    let (to_server, to_client) = (Arc::new(Mutex::new(Vec::new())), Arc::new(Mutex::new(Vec::new())));
+    let (up, down) = (to_server.clone(), to_client.clone());
+    std::thread::spawn(move || {
+        let Ok((client, _)) = listener.accept() else { return };
+        let server = TcpStream::connect(server).unwrap();
+        let pipe = |mut from: TcpStream, mut to: TcpStream, log: Arc<Mutex<Vec<u8>>>| {
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 65536];
+                while let Ok(n) = from.read(&mut buf) {
+                    if n == 0 || to.write_all(&buf[..n]).is_err() {
+                        break;
+                    }
+                    log.lock().unwrap().extend_from_slice(&buf[..n]);
+                }
+                let _ = to.shutdown(std::net::Shutdown::Both);
+            })
+        };
+        pipe(client.try_clone().unwrap(), server.try_clone().unwrap(), up);
+        pipe(server, client, down);
+    });
+    Recorder {
+        addr,
+        to_server,
+        to_client,
+    }
+}
+
+/// Refreshes the RPC fuzz targets' seeds (fuzz/corpus/rpc_server and
+/// rpc_client) with real traffic: each scenario's requests as the client
+/// sends them and the answers as the server sends them, on a 16x12 camera
+/// (the size the fuzz targets use). Run by hand:
+/// `cargo test -p skyfollow-airsim capture_fuzz_seeds -- --ignored`.
+#[test]
+#[ignore = "writes fuzz/corpus/; run by hand to refresh the seeds"]
+fn capture_fuzz_seeds() {
+    type Scenario = fn(&mut AirSimClient);
+    let scenarios: [(&str, Scenario); 5] = [
+        ("connect", |c| {
+            c.confirm_connection().unwrap();
+            c.sim_pause(true).unwrap();
+            c.reset().unwrap();
+            c.enable_api_control(true).unwrap();
+            c.arm_disarm(true).unwrap();
+            c.is_api_control_enabled().unwrap();
+            c.sim_is_paused().unwrap();
+            c.skyfollow_version().unwrap();
+            c.skyfollow_reset(3).unwrap();
+        }),
+        ("flight", |c| {
+            c.sim_pause(true).unwrap();
+            c.enable_api_control(true).unwrap();
+            c.takeoff(20.0).unwrap();
+            step(c, 1.0, 0.0, 10.0, 0.5);
+            let yaw = YawMode::default();
+            let p = c.send(
+                "moveByVelocityZ",
+                c.velocity_params([0.5, 0.0, -1.5], 0.2, drivetrain::FORWARD_ONLY, yaw),
+            );
+            c.sim_continue_for_frames(20).unwrap();
+            c.wait(p.unwrap()).unwrap();
+            let p = c.send("hover", vec![Value::from("")]).unwrap();
+            c.wait(p).unwrap();
+            let p = c.send("land", vec![Value::from(60.0), Value::from("")]).unwrap();
+            c.sim_continue_for_time(3.0).unwrap();
+            c.wait(p).unwrap();
+        }),
+        ("images", |c| {
+            let req = |t, float| ImageRequest {
+                camera_name: "0".into(),
+                image_type: t,
+                pixels_as_float: float,
+                compress: false,
+            };
+            c.sim_get_images(&[
+                req(image_type::DEPTH_PERSPECTIVE, true),
+                req(image_type::SCENE, false),
+                req(image_type::SEGMENTATION, false),
+            ])
+            .unwrap();
+            c.sim_get_image("0", image_type::SCENE).unwrap();
+            c.sim_get_camera_info("0").unwrap();
+        }),
+        ("state", |c| {
+            c.enable_api_control(true).unwrap();
+            c.takeoff(20.0).unwrap();
+            c.get_multirotor_state().unwrap();
+            c.sim_get_collision_info().unwrap();
+            let pose = c.sim_get_vehicle_pose().unwrap();
+            c.sim_set_vehicle_pose(pose, true).unwrap();
+            c.sim_list_scene_objects(".*").unwrap();
+            c.sim_get_object_pose(PERSON_NAME).unwrap();
+            c.sim_set_object_pose(PERSON_NAME, pose, true).unwrap();
+            c.sim_set_segmentation_object_id("wall", 5, false).unwrap();
+            c.sim_set_time_of_day(false).unwrap();
+        }),
+        ("detections", |c| {
+            c.takeoff(20.0).unwrap();
+            c.sim_add_detection_filter_mesh_name("0", image_type::SCENE, "Person*")
+                .unwrap();
+            c.sim_set_detection_filter_radius("0", image_type::SCENE, 20_000.0)
+                .unwrap();
+            c.sim_get_detections("0", image_type::SCENE).unwrap();
+            c.sim_clear_detection_mesh_names("0", image_type::SCENE)
+                .unwrap();
+            // An error answer, for the client's error path.
+            assert!(c.call("noSuchMethod", vec![]).is_err());
+        }),
+    ];
+    let corpus = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus");
+    for (name, run) in scenarios {
+        let config = SimConfig {
+            width: 16,
+            height: 12,
+            ..SimConfig::default()
+        };
+        let sim = EmbeddedSim::load("tiny", config).unwrap();
+        let h = Server::bind(sim, 1, "127.0.0.1:0").unwrap().spawn();
+        let rec = record(&h);
+        let mut c = AirSimClient::connect(ClientConfig {
+            addr: rec.addr.to_string(),
+            ..Default::default()
+        })
+        .unwrap();
+        run(&mut c);
+        drop(c);
+        std::thread::sleep(Duration::from_millis(200));
+        // The targets' first byte is the read size less one: 64-byte reads.
+        for (dir, bytes) in [("rpc_server", &rec.to_server), ("rpc_client", &rec.to_client)] {
+            let mut seed = vec![63u8];
+            seed.extend_from_slice(&bytes.lock().unwrap());
+            std::fs::create_dir_all(corpus.join(dir)).unwrap();
+            std::fs::write(corpus.join(dir).join(name), seed).unwrap();
+        }
+    }
+}

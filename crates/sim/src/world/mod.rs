@@ -104,6 +104,12 @@ pub struct Light {
     pub ambient: f32,
 }
 
+/// The largest room side, metres. Everything in a world lies inside its
+/// room, so this bounds every extent: what the top-down map rasterises
+/// (4 px/m at least: 4,000 px a side), what the route check sweeps, and the
+/// f32 precision of positions (about 0.1 mm at 1 km).
+pub const MAX_ROOM_SIZE: f32 = 1000.0;
+
 /// Half-width of the person's body seen from above, metres: what the route
 /// must keep clear of walls besides the detour.
 pub const PERSON_RADIUS: f32 = 0.3;
@@ -210,6 +216,22 @@ struct Builder {
     source: String,
 }
 
+/// The room's validated size and wall thickness, for the bounds checks.
+struct Room {
+    size: Vec3,
+    wall: f32,
+}
+
+impl Room {
+    /// The footprint's corners with the walls: `[-wall, size + wall]`.
+    fn outer_min(&self) -> Vec2 {
+        Vec2::splat(-self.wall)
+    }
+    fn outer_max(&self) -> Vec2 {
+        self.size.truncate() + self.wall
+    }
+}
+
 impl Builder {
     fn err(&self, key: impl Into<String>, expected: impl Into<String>) -> WorldError {
         WorldError::Invalid {
@@ -238,14 +260,47 @@ impl Builder {
         }
     }
 
+    fn at_most(&self, key: &str, v: f32, most: f32, what: &str) -> Result<f32, WorldError> {
+        let v = self.positive(key, v)?;
+        if v <= most {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("at most {most} m ({what}), got {v}")))
+        }
+    }
+
+    /// Checks that the footprint `[lo, hi]` of `key` lies inside the room,
+    /// walls included.
+    fn inside(&self, key: &str, lo: Vec2, hi: Vec2, room: &Room) -> Result<(), WorldError> {
+        let (min, max) = (room.outer_min(), room.outer_max());
+        if lo.cmpge(min).all() && hi.cmple(max).all() {
+            Ok(())
+        } else {
+            Err(self.err(
+                key,
+                format!(
+                    "a footprint inside the room, walls included (x from {} to {}, y from {} to {} m), got x from {} to {}, y from {} to {}",
+                    min.x, max.x, min.y, max.y, lo.x, hi.x, lo.y, hi.y
+                ),
+            ))
+        }
+    }
+
     fn build(self, f: WorldFile) -> Result<World, WorldError> {
         let [len, wid, hei] = f.room.size;
+        let most = MAX_ROOM_SIZE;
         let size = Vec3::new(
-            self.positive("room.size[0]", len)?,
-            self.positive("room.size[1]", wid)?,
-            self.positive("room.size[2]", hei)?,
+            self.at_most("room.size[0]", len, most, "the largest room")?,
+            self.at_most("room.size[1]", wid, most, "the largest room")?,
+            self.at_most("room.size[2]", hei, most, "the largest room")?,
         );
-        let t = self.positive("room.wall_thickness", f.room.wall_thickness)?;
+        let t = self.at_most(
+            "room.wall_thickness",
+            f.room.wall_thickness,
+            most,
+            "the largest room",
+        )?;
+        let room = Room { size, wall: t };
 
         let mut materials = Vec::new();
         let mut material_index = BTreeMap::new();
@@ -332,7 +387,7 @@ impl Builder {
             }
         };
         for (i, b) in f.boxes.iter().enumerate() {
-            let shape = self.box_shape(i, b)?;
+            let shape = self.box_shape(i, b, &room)?;
             let m = material(&format!("box[{i}].material"), &b.material)?;
             let id = take_id(b.id);
             boxes.push(WorldBox {
@@ -349,7 +404,7 @@ impl Builder {
         }
         for (i, s) in f.stairs.iter().enumerate() {
             let m = material(&format!("stair[{i}].material"), &s.material)?;
-            let parts = self.stair_boxes(i, s)?;
+            let parts = self.stair_boxes(i, s, &room)?;
             let obj = objects.len();
             let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
             for p in &parts {
@@ -465,15 +520,24 @@ impl Builder {
         Ok(world)
     }
 
-    fn box_shape(&self, i: usize, b: &BoxFile) -> Result<BoxShape, WorldError> {
+    fn box_shape(&self, i: usize, b: &BoxFile, room: &Room) -> Result<BoxShape, WorldError> {
         let key = |k: &str| format!("box[{i}] (`{}`).{k}", b.name);
+        let outer = room.outer_max() - room.outer_min();
         for (j, v) in b.size.iter().enumerate() {
-            self.positive(&key(&format!("size[{j}]")), *v)?;
+            let (most, what) = match j {
+                0 => (outer.x, "the room's length, walls included"),
+                1 => (outer.y, "the room's width, walls included"),
+                _ => (MAX_ROOM_SIZE, "the largest room"),
+            };
+            self.at_most(&key(&format!("size[{j}]")), *v, most, what)?;
         }
-        if !(b.elevation.is_finite() && b.elevation >= 0.0) {
+        if !(b.elevation.is_finite() && (0.0..=MAX_ROOM_SIZE).contains(&b.elevation)) {
             return Err(self.err(
                 key("elevation"),
-                format!("a height >= 0 metres, got {}", b.elevation),
+                format!(
+                    "a height from 0 to {MAX_ROOM_SIZE} metres, got {}",
+                    b.elevation
+                ),
             ));
         }
         if !b.center.iter().all(|v| v.is_finite()) {
@@ -481,21 +545,32 @@ impl Builder {
         }
         let c = Vec2::from(b.center);
         let h = Vec2::new(b.size[0], b.size[1]) * 0.5;
+        self.inside(&key("center"), c - h, c + h, room)?;
         Ok(BoxShape {
             min: (c - h).extend(-(b.elevation + b.size[2])),
             max: (c + h).extend(-b.elevation),
         })
     }
 
-    fn stair_boxes(&self, i: usize, s: &StairFile) -> Result<Vec<BoxShape>, WorldError> {
+    fn stair_boxes(
+        &self,
+        i: usize,
+        s: &StairFile,
+        room: &Room,
+    ) -> Result<Vec<BoxShape>, WorldError> {
         let key = |k: &str| format!("stair[{i}] (`{}`).{k}", s.name);
-        for (k, v) in [
-            ("width", s.width),
-            ("rise", s.rise),
-            ("run", s.run),
-            ("platform", s.platform),
+        let outer = room.outer_max() - room.outer_min();
+        let across = outer.max_element();
+        for (k, v, most, what) in [
+            ("width", s.width, across, "the room's larger side, walls included"),
+            ("rise", s.rise, MAX_ROOM_SIZE, "the largest room"),
+            ("run", s.run, across, "the room's larger side, walls included"),
+            ("platform", s.platform, across, "the room's larger side, walls included"),
         ] {
-            self.positive(&key(k), v)?;
+            self.at_most(&key(k), v, most, what)?;
+        }
+        if !s.start.iter().all(|v| v.is_finite()) {
+            return Err(self.err(key("start"), "finite [x, y] metres"));
         }
         if s.steps == 0 || s.steps > 100 {
             return Err(self.err(
@@ -533,7 +608,7 @@ impl Builder {
             ));
         }
         let start = Vec2::from(s.start);
-        Ok(spans
+        let parts: Vec<BoxShape> = spans
             .into_iter()
             .map(|(u0, u1, h)| {
                 let (a, b) = (sign * u0, sign * u1);
@@ -555,7 +630,13 @@ impl Builder {
                     max: hi.extend(0.0),
                 }
             })
-            .collect())
+            .collect();
+        let lo = parts.iter().fold(Vec2::INFINITY, |m, p| m.min(p.min.truncate()));
+        let hi = parts
+            .iter()
+            .fold(Vec2::NEG_INFINITY, |m, p| m.max(p.max.truncate()));
+        self.inside(&key("start"), lo, hi, room)?;
+        Ok(parts)
     }
 
     /// Every route segment keeps the person's radius plus the detour clear
@@ -569,8 +650,15 @@ impl Builder {
             RouteMode::PingPong => n - 1,
         };
         for (i, p) in pts.iter().enumerate() {
-            if !p.is_finite() {
-                return Err(self.err(format!("route.waypoints[{i}]"), "finite [x, y] metres"));
+            let inside = p.cmpge(Vec2::ZERO).all() && p.cmple(w.size.truncate()).all();
+            if !(p.is_finite() && inside) {
+                return Err(self.err(
+                    format!("route.waypoints[{i}]"),
+                    format!(
+                        "[x, y] metres inside the room (x from 0 to {}, y from 0 to {}), got {p}",
+                        w.size.x, w.size.y
+                    ),
+                ));
             }
         }
         for i in 0..segments {

@@ -1,0 +1,127 @@
+//! Inputs a user can write that once made `skyfollow` hang, abort on a huge
+//! allocation or print a library backtrace (issue 18): each must now fail
+//! at once with a message naming the key and the limit.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs `skyfollow args`, killing it after `limit` (so a regression fails the
+/// test instead of hanging it); returns (success, stderr).
+fn run_within(args: &[&str], env: &[(&str, &str)], limit: Duration) -> (bool, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skyfollow"))
+        .args(args)
+        .envs(env.iter().copied())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            return (status.success(), String::from_utf8_lossy(&out.stderr).into_owned());
+        }
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            let _ = child.wait();
+            panic!("skyfollow {args:?} still running after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn repo_file(path: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path);
+    std::fs::read_to_string(p).unwrap()
+}
+
+/// Writes `text` to `name` in a fresh temporary directory.
+fn write_temp(name: &str, text: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).unwrap();
+    (dir, path.display().to_string())
+}
+
+fn fails_fast_naming(args: &[&str], env: &[(&str, &str)], wanted: &[&str]) -> String {
+    let (ok, err) = run_within(args, env, Duration::from_secs(60));
+    assert!(!ok, "skyfollow {args:?} succeeded");
+    for w in wanted {
+        assert!(err.contains(w), "stderr lacks {w:?}:\n{err}");
+    }
+    err
+}
+
+#[test]
+fn preview_of_a_world_with_a_4e9_metre_box_is_an_error() {
+    let text = repo_file("worlds/hallway.toml").replacen(
+        "size = [0.8, 0.4, 3.0]",
+        "size = [4294967296, 0.4, 3.0]",
+        1,
+    );
+    let (dir, world) = write_temp("hallway.toml", &text);
+    let out = dir.path().join("p.png").display().to_string();
+    fails_fast_naming(
+        &["preview", "--world", &world, "--out", &out],
+        &[],
+        &["box[0]", "size[0]", "at most 40.6 m"],
+    );
+}
+
+#[test]
+fn preview_of_a_world_with_a_4e9_metre_stair_is_an_error() {
+    let text = repo_file("worlds/simple.toml").replacen("width = 2.2", "width = 4294967296", 1);
+    assert!(text.contains("width = 4294967296"));
+    let (dir, world) = write_temp("simple.toml", &text);
+    let out = dir.path().join("p.png").display().to_string();
+    fails_fast_naming(
+        &["preview", "--world", &world, "--out", &out],
+        &[],
+        &["stair[0]", "width", "at most 24.6 m"],
+    );
+}
+
+#[test]
+fn eval_with_a_4e9_pixel_camera_is_an_error_not_an_abort() {
+    let (_dir, cfg) = write_temp("c.toml", "[sim]\nwidth = 42\nheight = 4294967296\n");
+    let err = fails_fast_naming(
+        &["eval", "--policy", "random", "--episodes", "1", "--config", &cfg],
+        &[],
+        &["sim.height", "4096"],
+    );
+    assert!(!err.contains("memory allocation"), "{err}");
+}
+
+#[test]
+fn eval_with_a_4e9_pixel_observation_is_an_error_not_an_abort() {
+    let (_dir, cfg) = write_temp(
+        "c.toml",
+        "[task.observation]\nwidth = 42\nheight = 4294967296\n",
+    );
+    let err = fails_fast_naming(
+        &["eval", "--policy", "random", "--episodes", "1", "--config", &cfg],
+        &[],
+        &["task.observation.height", "4096"],
+    );
+    assert!(!err.contains("memory allocation"), "{err}");
+}
+
+#[test]
+fn train_with_a_16x16_observation_names_the_key_without_a_backtrace() {
+    let (dir, cfg) = write_temp(
+        "c.toml",
+        "world = \"tiny\"\n[sim]\nwidth = 16\nheight = 16\n[task.observation]\nwidth = 16\nheight = 16\n",
+    );
+    let run_dir = dir.path().join("run").display().to_string();
+    // RUST_BACKTRACE is what made candle attach its backtrace.
+    let err = fails_fast_naming(
+        &["train", "--config", &cfg, "--run-dir", &run_dir, "--steps", "10"],
+        &[("RUST_BACKTRACE", "1")],
+        &["task.observation", "at least 36"],
+    );
+    assert!(
+        !err.contains("backtrace") && !err.contains(" at /") && err.lines().count() <= 3,
+        "a backtrace came with the message:\n{err}"
+    );
+}
