@@ -114,6 +114,14 @@ fuzz_target!(|data: &[u8]| {
         };
         let _ = TrainerState::from_json(rest, &PathBuf::from("ckpt/trainer.json"), ACTIONS, 100, len);
     } else {
-        let _ = agent().load_checkpoint_from(dir, read);
+        let mut a = agent();
+        if a.load_checkpoint_from(dir, read).is_ok() {
+            // What resume does next: act, store, learn. A checkpoint that
+            // loads must be one the agent can go on from.
+            let frame = vec![9u8; SHAPE.frame_len()];
+            let (action, _) = a.act(&frame, 6).expect("acts");
+            a.observe_step(action, 0.0, &frame, false, false).expect("stores");
+            a.train_step(8).expect("learns");
+        }
     }
 });

@@ -380,6 +380,13 @@ impl Agent {
             let path = dir.join("replay.safetensors");
             self.replay
                 .load_bytes(&read(&path)?, &path.display().to_string())?;
+            if let Some(a) = self.replay.max_action().filter(|&a| a as usize >= self.n_actions) {
+                return Err(AgentError::Format(format!(
+                    "{}: stored action {a}, expected below {}",
+                    path.display(),
+                    self.n_actions
+                )));
+            }
         }
         self.exploration.load_state(&st.exploration)?;
         self.act_rng = st.act_rng.restore()?;

@@ -294,6 +294,12 @@ impl ReplayBuffer {
         Ok(())
     }
 
+    /// The largest stored action, if any (a loaded buffer's are checked
+    /// against the agent's action count).
+    pub fn max_action(&self) -> Option<u32> {
+        self.actions.iter().copied().max()
+    }
+
     /// Saves the whole buffer (frames, transition data, position) to a safetensors file.
     pub fn save(&self, path: &Path) -> Result<(), AgentError> {
         let n = self.flags.len();
@@ -377,7 +383,10 @@ impl ReplayBuffer {
             || actions.len() != n
             || rewards.len() != n
             || n > self.capacity
-            || (total as usize) < n
+            || total < n as u64
+            // Until it wraps the buffer holds every frame ever pushed; a
+            // larger count would make sampling read past the frames held.
+            || (n < self.capacity && total != n as u64)
         {
             return Err(AgentError::Format(format!(
                 "{origin}: inconsistent replay tensors"

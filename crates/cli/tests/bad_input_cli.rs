@@ -53,58 +53,60 @@ fn fails_fast_naming(args: &[&str], env: &[(&str, &str)], wanted: &[&str]) -> St
     err
 }
 
+/// `preview` of the shipped world `file` with `from` replaced by `to` (once)
+/// fails at once naming `wanted` (it used to spin for minutes).
+fn preview_refuses(file: &str, from: &str, to: &str, wanted: &[&str]) {
+    let text = repo_file(file).replacen(from, to, 1);
+    assert!(text.contains(to), "{file} has no {from:?}");
+    let (dir, world) = write_temp("world.toml", &text);
+    let out = dir.path().join("p.png").display().to_string();
+    fails_fast_naming(&["preview", "--world", &world, "--out", &out], &[], wanted);
+}
+
 #[test]
 fn preview_of_a_world_with_a_4e9_metre_box_is_an_error() {
-    let text = repo_file("worlds/hallway.toml").replacen(
+    preview_refuses(
+        "worlds/hallway.toml",
         "size = [0.8, 0.4, 3.0]",
         "size = [4294967296, 0.4, 3.0]",
-        1,
-    );
-    let (dir, world) = write_temp("hallway.toml", &text);
-    let out = dir.path().join("p.png").display().to_string();
-    fails_fast_naming(
-        &["preview", "--world", &world, "--out", &out],
-        &[],
         &["box[0]", "size[0]", "at most 40.6 m"],
     );
 }
 
 #[test]
 fn preview_of_a_world_with_a_4e9_metre_stair_is_an_error() {
-    let text = repo_file("worlds/simple.toml").replacen("width = 2.2", "width = 4294967296", 1);
-    assert!(text.contains("width = 4294967296"));
-    let (dir, world) = write_temp("simple.toml", &text);
-    let out = dir.path().join("p.png").display().to_string();
-    fails_fast_naming(
-        &["preview", "--world", &world, "--out", &out],
-        &[],
+    preview_refuses(
+        "worlds/simple.toml",
+        "width = 2.2",
+        "width = 4294967296",
         &["stair[0]", "width", "at most 24.6 m"],
     );
 }
 
-#[test]
-fn eval_with_a_4e9_pixel_camera_is_an_error_not_an_abort() {
-    let (_dir, cfg) = write_temp("c.toml", "[sim]\nwidth = 42\nheight = 4294967296\n");
+/// `eval` with the config `text` fails at once naming `key` and the limit,
+/// without the allocation failure it used to abort with.
+fn eval_refuses(text: &str, key: &str) {
+    let (_dir, cfg) = write_temp("c.toml", text);
     let err = fails_fast_naming(
         &["eval", "--policy", "random", "--episodes", "1", "--config", &cfg],
         &[],
-        &["sim.height", "4096"],
+        &[key, "4096"],
     );
     assert!(!err.contains("memory allocation"), "{err}");
 }
 
 #[test]
+fn eval_with_a_4e9_pixel_camera_is_an_error_not_an_abort() {
+    eval_refuses("[sim]\nwidth = 42\nheight = 4294967296\n", "sim.height");
+}
+
+#[test]
 fn eval_with_a_4e9_pixel_observation_is_an_error_not_an_abort() {
-    let (_dir, cfg) = write_temp(
-        "c.toml",
+    // What aborted with "memory allocation of 180388626432 bytes failed".
+    eval_refuses(
         "[task.observation]\nwidth = 42\nheight = 4294967296\n",
+        "task.observation.height",
     );
-    let err = fails_fast_naming(
-        &["eval", "--policy", "random", "--episodes", "1", "--config", &cfg],
-        &[],
-        &["task.observation.height", "4096"],
-    );
-    assert!(!err.contains("memory allocation"), "{err}");
 }
 
 #[test]

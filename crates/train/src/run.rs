@@ -593,3 +593,58 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `trainer.json` of a run 5 steps into its first episode, with the
+    /// given `events_file`, log lengths and actions.
+    fn state_json(events_file: &str, metrics_len: u64, actions: &[u32]) -> Vec<u8> {
+        serde_json::to_vec(&TrainerState {
+            step: 5,
+            episode_actions: actions.to_vec(),
+            metrics_len,
+            evals_len: 10,
+            events_file: events_file.into(),
+            events_len: 10,
+            ..TrainerState::default()
+        })
+        .unwrap()
+    }
+
+    fn check(json: &[u8]) -> anyhow::Result<TrainerState> {
+        let lens = |name: &str| -> Option<u64> {
+            ["metrics.csv", "evals.csv", "events.out.tfevents.1"]
+                .contains(&name)
+                .then_some(100)
+        };
+        TrainerState::from_json(json, Path::new("ckpt/trainer.json"), 3, 20, lens)
+    }
+
+    #[test]
+    fn a_trainer_state_that_fits_its_run_is_accepted() {
+        let st = check(&state_json("events.out.tfevents.1", 50, &[0, 2, 1])).unwrap();
+        assert_eq!(st.episode_actions, [0, 2, 1]);
+    }
+
+    #[test]
+    fn a_trainer_state_pointing_outside_the_run_or_past_its_logs_is_refused() {
+        // Resume truncates the events file: it must be one of the run's.
+        for name in ["../../etc/passwd", "/tmp/x", "..", ""] {
+            let e = format!("{:#}", check(&state_json(name, 50, &[])).unwrap_err());
+            assert!(e.contains("events_file") && e.contains("ckpt/trainer.json"), "{e}");
+        }
+        // Cutting a log "back" to past its end would pad it with zeros.
+        let e = format!("{:#}", check(&state_json("events.out.tfevents.1", 1 << 40, &[])).unwrap_err());
+        assert!(e.contains("metrics.csv was 1099511627776 bytes"), "{e}");
+        // A missing events file.
+        let e = format!("{:#}", check(&state_json("events.out.tfevents.2", 50, &[])).unwrap_err());
+        assert!(e.contains("has no events.out.tfevents.2"), "{e}");
+        // The episode in flight is replayed: its actions must exist and fit.
+        let e = format!("{:#}", check(&state_json("events.out.tfevents.1", 50, &[0, 7])).unwrap_err());
+        assert!(e.contains("action 7") && e.contains("below 3"), "{e}");
+        let e = format!("{:#}", check(&state_json("events.out.tfevents.1", 50, &[0; 21])).unwrap_err());
+        assert!(e.contains("21 actions") && e.contains("task.max_steps = 20"), "{e}");
+    }
+}

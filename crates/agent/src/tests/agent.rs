@@ -181,6 +181,36 @@ fn policy_file_round_trips_and_checks_its_shape() {
 }
 
 #[test]
+fn a_policy_file_claiming_a_network_too_large_to_build_is_refused_from_its_header() {
+    // The metadata sizes the task (`eval` fits the observation to it):
+    // 42 x 4294967296 would need a network of 10^14 parameters.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.safetensors");
+    let one = vec![("x".to_string(), vec![1], vec![0.5f32])];
+    let meta = [
+        ("format", "skyfollow-d3qn-policy"),
+        ("frames", "1"),
+        ("height", "4294967296"),
+        ("width", "42"),
+        ("n_actions", "3"),
+    ]
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .into();
+    crate::io::save_f32_tensors(&path, &one, meta).unwrap();
+    let err = Policy::file_shape(&path).err().unwrap().to_string();
+    assert!(
+        err.contains("huge.safetensors") && err.contains("1x4294967296x42") && err.contains("268435456 parameters"),
+        "{err}"
+    );
+    let shape = ObsShape {
+        frames: 1,
+        height: 4294967296,
+        width: 42,
+    };
+    assert!(Policy::load(&path, shape, 3).is_err());
+}
+
+#[test]
 fn checkpoint_of_another_shape_is_refused_and_bad_input_is_named() {
     let agent = Agent::new(cfg("epsilon"), SMALL, 4, 20, 3).unwrap();
     let dir = tempfile::tempdir().unwrap();

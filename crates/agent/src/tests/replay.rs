@@ -139,3 +139,35 @@ fn bad_frames_are_rejected_with_sizes_named() {
     );
     assert_eq!(buf.bytes_per_transition(), 7056 + 9);
 }
+
+#[test]
+fn a_saved_position_past_the_frames_held_is_refused() {
+    // 5 frames of a 50-frame buffer, with `total` rewritten to 1000: the
+    // buffer would think itself full and sample slots it never held.
+    let mut buf = ReplayBuffer::new(2, 6, 50);
+    buf.push_reset(&[1; 6]).unwrap();
+    for t in 0..4u8 {
+        buf.push_step(0, 0.0, &[t; 6], false, false).unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("replay.safetensors");
+    buf.save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let total = 1000u64.to_le_bytes();
+    let views: Vec<(String, safetensors::tensor::TensorView)> = st
+        .tensors()
+        .into_iter()
+        .map(|(name, v)| {
+            let data = if name == "total" { &total[..] } else { v.data() };
+            let view =
+                safetensors::tensor::TensorView::new(v.dtype(), v.shape().to_vec(), data).unwrap();
+            (name, view)
+        })
+        .collect();
+    let patched = safetensors::serialize(views, header.metadata().clone()).unwrap();
+    let mut back = ReplayBuffer::new(2, 6, 50);
+    let err = back.load_bytes(&patched, "r.safetensors").unwrap_err().to_string();
+    assert!(err.contains("r.safetensors: inconsistent replay tensors"), "{err}");
+}

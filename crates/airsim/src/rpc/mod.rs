@@ -32,6 +32,12 @@ pub struct Limits {
     /// Deepest nesting of arrays and maps accepted. Default 32; AirSim's
     /// deepest message (a `MultirotorState` response) nests 5 deep.
     pub max_depth: usize,
+    /// Most values (array items, map keys and values) in one message.
+    /// Default 2^24: each decodes to a 32-byte `rmpv::Value`, so a message of
+    /// one-byte nils within `max_message_bytes` would otherwise take 32
+    /// times its size (8 GiB for 256 MiB); 2^24 is 512 MiB. A 1920x1080
+    /// depth image as a list of floats is 2 million.
+    pub max_values: usize,
 }
 
 impl Default for Limits {
@@ -39,6 +45,7 @@ impl Default for Limits {
         Self {
             max_message_bytes: 256 << 20,
             max_depth: 32,
+            max_values: 1 << 24,
         }
     }
 }

@@ -124,6 +124,8 @@ pub(crate) fn scan(buf: &[u8], limits: &Limits) -> Result<Scan, RpcError> {
     // Values still expected in each open container, innermost last.
     let mut open: Vec<usize> = Vec::new();
     let mut pos = 0usize;
+    // Values announced by the containers so far.
+    let mut values_seen = 0usize;
     loop {
         if pos >= buf.len() {
             return Ok(Scan::Incomplete(pos + 1));
@@ -165,6 +167,13 @@ pub(crate) fn scan(buf: &[u8], limits: &Limits) -> Result<Scan, RpcError> {
                     return Err(RpcError::TooLarge {
                         size: values,
                         limit: max,
+                    });
+                }
+                values_seen = values_seen.saturating_add(values);
+                if values_seen > limits.max_values {
+                    return Err(RpcError::TooLarge {
+                        size: values_seen,
+                        limit: limits.max_values,
                     });
                 }
                 pos += 1 + len_bytes;

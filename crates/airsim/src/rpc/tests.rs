@@ -130,6 +130,7 @@ fn absurd_lengths_are_rejected_before_allocating() {
     let limits = Limits {
         max_message_bytes: 1 << 20,
         max_depth: 8,
+        ..Limits::default()
     };
     // An array header claiming 4 billion entries.
     let mut d = Decoder::new(limits);
@@ -148,10 +149,38 @@ fn absurd_lengths_are_rejected_before_allocating() {
 }
 
 #[test]
+fn a_message_of_more_values_than_the_limit_is_rejected_before_decoding() {
+    // 17 million nils: 17 MB on the wire, 540 MB as decoded values.
+    let n = (1 << 24) + 1;
+    let mut bytes = vec![0xdd];
+    bytes.extend_from_slice(&(n as u32).to_be_bytes());
+    bytes.resize(5 + n, 0xc0);
+    let mut d = Decoder::new(Limits::default());
+    d.feed(&bytes);
+    let err = d.next_message().unwrap_err();
+    assert!(
+        matches!(err, RpcError::TooLarge { limit, .. } if limit == 1 << 24),
+        "{err}"
+    );
+    // The same shape within the limit decodes (to an invalid RPC message:
+    // its first element is nil), and the stream goes on.
+    let mut d = Decoder::new(Limits::default());
+    let mut small = vec![0xdc, 0x03, 0xe8];
+    small.resize(3 + 1000, 0xc0);
+    d.feed(&small);
+    assert!(matches!(
+        d.next_message(),
+        Err(RpcError::InvalidMessage { .. })
+    ));
+    assert!(!d.is_failed());
+}
+
+#[test]
 fn absurd_depth_is_rejected() {
     let limits = Limits {
         max_message_bytes: 1 << 20,
         max_depth: 16,
+        ..Limits::default()
     };
     let mut d = Decoder::new(limits);
     d.feed(&[0x91; 100_000]);

@@ -669,3 +669,47 @@ fn capture_fuzz_seeds() {
         }
     }
 }
+
+#[test]
+fn a_session_answers_bytes_as_the_socket_server_does() {
+    let sim = EmbeddedSim::load("tiny", SimConfig::default()).unwrap();
+    let mut s = Session::new(sim, 1).unwrap();
+    let request = |id, method: &str, params| {
+        let mut out = Vec::new();
+        Message::Request {
+            id,
+            method: method.into(),
+            params,
+        }
+        .encode(&mut out);
+        out
+    };
+    let mut bytes = request(1, "ping", vec![]);
+    bytes.extend(request(2, "simContinueForTime", vec![Value::from(1e9)]));
+    bytes.extend(request(3, "isApiControlEnabled", vec![Value::from("")]));
+    // Split mid-message: the answers come once each message is whole.
+    let (a, b) = bytes.split_at(5);
+    assert!(s.feed(a).is_empty());
+    let out = s.feed(b);
+    let mut d = crate::rpc::Decoder::new(Limits::default());
+    d.feed(&out);
+    let mut answers = Vec::new();
+    while let Some(Message::Response { id, error, result }) = d.next_message().unwrap() {
+        answers.push((id, error, result));
+    }
+    assert_eq!(answers.len(), 3, "{answers:?}");
+    assert_eq!(answers[0], (Some(1), Value::Nil, Value::from(true)));
+    assert!(answers[1].1.as_str().unwrap().contains("call it repeatedly"), "{answers:?}");
+    assert_eq!(answers[2], (Some(3), Value::Nil, Value::from(false)));
+    // A broken stream: one error without an id, then nothing more.
+    let out = s.feed(&[0xc1, 0x90]);
+    d.feed(&out);
+    match d.next_message().unwrap() {
+        Some(Message::Response { id: None, error, .. }) => {
+            assert!(error.as_str().unwrap().contains("0xc1"), "{error}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(s.is_closed());
+    assert!(s.feed(&request(4, "ping", vec![])).is_empty());
+}
