@@ -132,9 +132,17 @@ fn cost_of_a_generated_world_per_episode() {
         sim.reset(e).unwrap();
         sim.takeoff().unwrap();
         for _ in 0..steps {
-            sim.apply(VelocityCommand { forward: 0.5, vertical: 0.0, yaw_rate: 0.3 }, 0.25)
+            sim.apply(
+                VelocityCommand {
+                    forward: 0.5,
+                    vertical: 0.0,
+                    yaw_rate: 0.3,
+                },
+                0.25,
+            )
+            .unwrap();
+            sim.capture(&[ImageType::DepthPerspective, ImageType::Segmentation])
                 .unwrap();
-            sim.capture(&[ImageType::DepthPerspective, ImageType::Segmentation]).unwrap();
         }
     }
     let per_episode = t.elapsed().as_secs_f64() / episodes as f64;

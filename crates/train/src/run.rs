@@ -59,9 +59,9 @@ pub struct TrainOutcome {
     pub final_eval: Option<EvalSummary>,
 }
 
-/// The trainer's own counters, saved with each checkpoint.
+/// The trainer's own counters, saved with each checkpoint (`trainer.json`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
-struct TrainerState {
+pub struct TrainerState {
     step: u64,
     episode: u64,
     /// Actions of the episode in flight (replayed on resume).
@@ -82,6 +82,66 @@ struct TrainerState {
 /// The seed of training episode `episode` of a run seeded `seed` (now in
 /// the task crate, which the Python bindings share it from).
 pub use skyfollow_task::episode_seed;
+
+impl TrainerState {
+    /// Parses a checkpoint's `trainer.json` (`origin` names it) and checks
+    /// it against the run it resumes, before anything acts on it: the
+    /// episode in flight replays at most `max_steps` actions below
+    /// `n_actions`, the events file is a file of the run directory (resume
+    /// truncates it), and no log is cut back past its current length
+    /// (`file_len` gives it for a file name in the run directory, `None`
+    /// when missing); extending one would pad it with zeros.
+    pub fn from_json(
+        bytes: &[u8],
+        origin: &Path,
+        n_actions: usize,
+        max_steps: usize,
+        file_len: impl Fn(&str) -> Option<u64>,
+    ) -> anyhow::Result<TrainerState> {
+        let at = || format!("bad trainer state {}", origin.display());
+        let st: TrainerState = serde_json::from_slice(bytes).with_context(at)?;
+        let n = st.episode_actions.len();
+        if n > max_steps {
+            bail!(
+                "{}: the episode in flight has {n} actions, more than task.max_steps = {max_steps}",
+                at()
+            );
+        }
+        if let Some(a) = st
+            .episode_actions
+            .iter()
+            .find(|&&a| a as usize >= n_actions)
+        {
+            bail!(
+                "{}: action {a} of the episode in flight: expected below {n_actions}",
+                at()
+            );
+        }
+        let plain = Path::new(&st.events_file).file_name() == Some(st.events_file.as_ref());
+        if !plain || st.events_file.contains(['/', '\\']) {
+            bail!(
+                "{}: events_file {:?}: expected the name of a file in the run directory",
+                at(),
+                st.events_file
+            );
+        }
+        for (name, len) in [
+            ("metrics.csv", st.metrics_len),
+            ("evals.csv", st.evals_len),
+            (st.events_file.as_str(), st.events_len),
+        ] {
+            match file_len(name) {
+                None => bail!("{}: the run directory has no {name}", at()),
+                Some(have) if len > have => bail!(
+                    "{}: {name} was {len} bytes at the checkpoint, but is {have} bytes now",
+                    at()
+                ),
+                Some(_) => {}
+            }
+        }
+        Ok(st)
+    }
+}
 
 const EVALS_HEADER: [&str; 13] = [
     "follow_rate",
@@ -147,9 +207,17 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         )
     })?;
     let ckpt = ckpts.join(latest.trim());
-    let state: TrainerState = serde_json::from_slice(&std::fs::read(ckpt.join("trainer.json"))?)
-        .with_context(|| format!("bad trainer state in {}", ckpt.display()))?;
     let env = build_env(&cfg, &opts.backend)?;
+    let trainer = ckpt.join("trainer.json");
+    let bytes =
+        std::fs::read(&trainer).with_context(|| format!("cannot read {}", trainer.display()))?;
+    let state = TrainerState::from_json(
+        &bytes,
+        &trainer,
+        env.action_count(),
+        cfg.task.max_steps,
+        |name| std::fs::metadata(run_dir.join(name)).ok().map(|m| m.len()),
+    )?;
     let mut agent = new_agent(&cfg, &env)?;
     agent
         .load_checkpoint(&ckpt)
@@ -174,13 +242,18 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
     let [frames, height, width] = env.observation_space().shape;
+    let shape = ObsShape {
+        frames,
+        height,
+        width,
+    };
+    // The observation's sizes are the config's: name its keys.
+    skyfollow_agent::qnet::check_network(shape, env.action_count()).map_err(|e| {
+        anyhow::anyhow!("bad value for `task.observation` (stack, height, width): {e}")
+    })?;
     let mut agent = Agent::new(
         cfg.agent.clone(),
-        ObsShape {
-            frames,
-            height,
-            width,
-        },
+        shape,
         env.action_count(),
         cfg.train.total_steps,
         cfg.seed,
@@ -532,4 +605,77 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     use std::io::Write;
     skyfollow_agent::io::write_atomic(path, |w| Ok(w.write_all(bytes)?))
         .with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `trainer.json` of a run 5 steps into its first episode, with the
+    /// given `events_file`, log lengths and actions.
+    fn state_json(events_file: &str, metrics_len: u64, actions: &[u32]) -> Vec<u8> {
+        serde_json::to_vec(&TrainerState {
+            step: 5,
+            episode_actions: actions.to_vec(),
+            metrics_len,
+            evals_len: 10,
+            events_file: events_file.into(),
+            events_len: 10,
+            ..TrainerState::default()
+        })
+        .unwrap()
+    }
+
+    fn check(json: &[u8]) -> anyhow::Result<TrainerState> {
+        let lens = |name: &str| -> Option<u64> {
+            ["metrics.csv", "evals.csv", "events.out.tfevents.1"]
+                .contains(&name)
+                .then_some(100)
+        };
+        TrainerState::from_json(json, Path::new("ckpt/trainer.json"), 3, 20, lens)
+    }
+
+    #[test]
+    fn a_trainer_state_that_fits_its_run_is_accepted() {
+        let st = check(&state_json("events.out.tfevents.1", 50, &[0, 2, 1])).unwrap();
+        assert_eq!(st.episode_actions, [0, 2, 1]);
+    }
+
+    #[test]
+    fn a_trainer_state_pointing_outside_the_run_or_past_its_logs_is_refused() {
+        // Resume truncates the events file: it must be one of the run's.
+        for name in ["../../etc/passwd", "/tmp/x", "..", ""] {
+            let e = format!("{:#}", check(&state_json(name, 50, &[])).unwrap_err());
+            assert!(
+                e.contains("events_file") && e.contains("ckpt/trainer.json"),
+                "{e}"
+            );
+        }
+        // Cutting a log "back" to past its end would pad it with zeros.
+        let e = format!(
+            "{:#}",
+            check(&state_json("events.out.tfevents.1", 1 << 40, &[])).unwrap_err()
+        );
+        assert!(e.contains("metrics.csv was 1099511627776 bytes"), "{e}");
+        // A missing events file.
+        let e = format!(
+            "{:#}",
+            check(&state_json("events.out.tfevents.2", 50, &[])).unwrap_err()
+        );
+        assert!(e.contains("has no events.out.tfevents.2"), "{e}");
+        // The episode in flight is replayed: its actions must exist and fit.
+        let e = format!(
+            "{:#}",
+            check(&state_json("events.out.tfevents.1", 50, &[0, 7])).unwrap_err()
+        );
+        assert!(e.contains("action 7") && e.contains("below 3"), "{e}");
+        let e = format!(
+            "{:#}",
+            check(&state_json("events.out.tfevents.1", 50, &[0; 21])).unwrap_err()
+        );
+        assert!(
+            e.contains("21 actions") && e.contains("task.max_steps = 20"),
+            "{e}"
+        );
+    }
 }
