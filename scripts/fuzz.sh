@@ -12,7 +12,9 @@
 # overflow checks stay on (cargo fuzz's default), so an arithmetic overflow
 # is a crash.
 #
-# Limits: an input taking over 1 s is a hang (-timeout=1), one allocation
+# Limits: an input taking over 1 s is a hang (-timeout=1; FUZZ_TIMEOUT=S
+# changes it: on a loaded machine a fast input can wait over 1 s for a
+# core), one allocation
 # over 1 GiB or a process over 2 GiB is a crash. The committed seeds are
 # fuzz/corpus/TARGET/ (read, never written); what the run finds goes to
 # fuzz/work/TARGET/ and crashes to fuzz/artifacts/TARGET/ (both ignored by
@@ -51,5 +53,5 @@ if [[ "${FUZZ_KEEP_GOING:-}" == 1 ]]; then
 fi
 # The first corpus directory receives new inputs; the seeds come second.
 cargo fuzz run -s none "$target" "$work" "corpus/$target" -- \
-    -max_total_time="$seconds" -timeout=1 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
+    -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-1}" -rss_limit_mb=2048 -malloc_limit_mb=1024 \
     -print_final_stats=1 "${keep_going[@]}"
