@@ -149,7 +149,10 @@ fn answers_of_the_wrong_type_name_the_call_and_the_type() {
         "{e}"
     );
     let e = fails_in_time(|| c.sim_get_images(&[]));
-    assert!(e.contains("`simGetImages`") && e.contains("expected Vec"), "{e}");
+    assert!(
+        e.contains("`simGetImages`") && e.contains("expected Vec<ImageResponse>,"),
+        "{e}"
+    );
 }
 
 #[test]

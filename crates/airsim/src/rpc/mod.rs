@@ -273,13 +273,12 @@ pub fn from_value<T: DeserializeOwned>(value: Value) -> Result<T, String> {
         value.to_string()
     };
     rmpv::ext::from_value(value).map_err(|e| {
-        format!(
-            "expected {}, got {shown} ({e})",
-            std::any::type_name::<T>()
-                .rsplit("::")
-                .next()
-                .unwrap_or("?")
-        )
+        // `alloc::vec::Vec<skyfollow_airsim::types::ImageResponse>` as
+        // `Vec<ImageResponse>`: every module path dropped (modules are
+        // lower case, types are not).
+        let modules = regex::Regex::new(r"\b[a-z_][a-z0-9_]*::").expect("a valid regex");
+        let name = modules.replace_all(std::any::type_name::<T>(), "");
+        format!("expected {name}, got {shown} ({e})")
     })
 }
 

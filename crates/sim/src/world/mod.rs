@@ -265,6 +265,8 @@ impl Builder {
         if v <= most {
             Ok(v)
         } else {
+            // To the millimetre: sums of f32 metres print as 24.599998.
+            let most = (most * 1000.0).round() / 1000.0;
             Err(self.err(key, format!("at most {most} m ({what}), got {v}")))
         }
     }
