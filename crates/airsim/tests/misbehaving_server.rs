@@ -74,7 +74,9 @@ fn client(addr: &str) -> AirSimClient {
 
 /// Runs `call`, checks it failed within the timeout (plus slack for a
 /// loaded machine) and returns the error's text.
-fn fails_in_time<T: std::fmt::Debug, E: std::fmt::Display>(call: impl FnOnce() -> Result<T, E>) -> String {
+fn fails_in_time<T: std::fmt::Debug, E: std::fmt::Display>(
+    call: impl FnOnce() -> Result<T, E>,
+) -> String {
     let start = Instant::now();
     let r = call();
     let took = start.elapsed();
@@ -103,7 +105,9 @@ fn a_message_trickled_forever_still_times_out_at_the_deadline() {
     // A byte every 50 ms of an image that claims 1 MB: every read succeeds,
     // none completes the message.
     let addr = fake(|mut s, mut d| {
-        let Some((id, _)) = read_request(&mut s, &mut d) else { return };
+        let Some((id, _)) = read_request(&mut s, &mut d) else {
+            return;
+        };
         let mut head = vec![0x94, 0x01];
         rmp::encode::write_uint(&mut head, id as u64).unwrap();
         head.extend_from_slice(&[0xc0, 0xc6, 0x00, 0x10, 0x00, 0x00]);
@@ -114,13 +118,18 @@ fn a_message_trickled_forever_still_times_out_at_the_deadline() {
         }
     });
     let e = fails_in_time(|| client(&addr).sim_get_image("0", 0));
-    assert!(e.contains("`simGetImage` got no answer within 500ms"), "{e}");
+    assert!(
+        e.contains("`simGetImage` got no answer within 500ms"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_server_closing_mid_answer_is_a_clear_error() {
     let addr = fake(|mut s, mut d| {
-        let Some((id, _)) = read_request(&mut s, &mut d) else { return };
+        let Some((id, _)) = read_request(&mut s, &mut d) else {
+            return;
+        };
         let full = response(id, Value::from("a long enough string result"));
         let _ = s.write_all(&full[..full.len() / 2]);
     });
@@ -163,7 +172,10 @@ fn garbage_from_the_server_is_a_malformed_stream() {
         std::thread::sleep(SERVER_LIFE);
     });
     let e = fails_in_time(|| client(&addr).ping());
-    assert!(e.contains("malformed msgpack-RPC frame") && e.contains("0xc1"), "{e}");
+    assert!(
+        e.contains("malformed msgpack-RPC frame") && e.contains("0xc1"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -201,7 +213,8 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
                     break;
                 }
                 from_client.feed(&buf[..n]);
-                while let Ok(Some(Message::Request { id, method, .. })) = from_client.next_message() {
+                while let Ok(Some(Message::Request { id, method, .. })) = from_client.next_message()
+                {
                     seen.lock().unwrap().insert(id, method);
                 }
             }
@@ -218,7 +231,11 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
             d.feed(&buf[..n]);
             while let Ok(Some(Message::Response { id, error, result })) = d.next_message() {
                 let asked = id.and_then(|i| ids.lock().unwrap().get(&i).cloned());
-                let result = if asked.as_deref() == Some(method) { lie.clone() } else { result };
+                let result = if asked.as_deref() == Some(method) {
+                    lie.clone()
+                } else {
+                    result
+                };
                 let mut out = Vec::new();
                 Message::Response { id, error, result }.encode(&mut out);
                 if to_client.write_all(&out).is_err() {
@@ -231,7 +248,15 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
 
 #[test]
 fn the_backend_refuses_images_of_another_size_than_the_camera() {
-    let sim = EmbeddedSim::load("tiny", SimConfig { width: 16, height: 12, ..SimConfig::default() }).unwrap();
+    let sim = EmbeddedSim::load(
+        "tiny",
+        SimConfig {
+            width: 16,
+            height: 12,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap();
     let h = Server::bind(sim, 1, "127.0.0.1:0").unwrap().spawn();
     // An image list whose one image claims 4294967295 x 4294967295 pixels
     // with 3 bytes of data (w * h * 3 overflows usize).
@@ -240,7 +265,10 @@ fn the_backend_refuses_images_of_another_size_than_the_camera() {
     image.insert("height", Value::from(u32::MAX));
     image.insert("image_data_uint8", Value::Binary(vec![1, 2, 3]));
     let lie = Value::Array(vec![Value::Map(
-        image.into_iter().map(|(k, v)| (Value::from(k), v)).collect(),
+        image
+            .into_iter()
+            .map(|(k, v)| (Value::from(k), v))
+            .collect(),
     )]);
     let addr = lying_proxy(h.local_addr().to_string(), "simGetImages", lie);
     let cfg = AirSimConfig {
@@ -250,7 +278,10 @@ fn the_backend_refuses_images_of_another_size_than_the_camera() {
     };
     // The camera is learnt from the first image at connect.
     let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
-    assert!(e.contains("4294967295x4294967295") && e.contains("at most 4096"), "{e}");
+    assert!(
+        e.contains("4294967295x4294967295") && e.contains("at most 4096"),
+        "{e}"
+    );
     drop(h);
 }
 
