@@ -136,7 +136,7 @@ mod tests {
         // same text drawn whole on a large image (within 1 per channel: the
         // shifted caret rounds differently in the last bits).
         let bg = Rgb([0, 0, 0]);
-        for (at, text) in [((-30, -5), "clipped text"), ((5, 5), "off the edge")] {
+        for (at, text) in [((-30, -5), "clipped text"), ((4, -6), "off the edge")] {
             let (ox, oy) = (40, 20);
             let small = drawn(10, 10, bg, at, text);
             let large = drawn(300, 60, bg, (at.0 + ox, at.1 + oy), text);
