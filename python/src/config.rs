@@ -18,7 +18,9 @@ use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConf
 pub type RustEnv = FollowEnv<EmbeddedSim, GroundTruthDetector>;
 
 /// Sections of a run config that configure skyfollow's trainer, not the env.
-pub const TRAINER_KEYS: [&str; 5] = ["seed", "agent", "train", "servo", "airsim"];
+/// `[worlds]` (generated worlds) is among them: the Python env plays one
+/// world, a built-in or a file (`skyfollow worlds generate` writes one).
+pub const TRAINER_KEYS: [&str; 6] = ["seed", "agent", "train", "servo", "airsim", "worlds"];
 
 /// The env-relevant part of a run config. Defaults are the run config's.
 #[derive(Clone, Debug, Deserialize)]
@@ -35,6 +37,7 @@ pub struct EnvConfig {
     train: Option<toml::Value>,
     servo: Option<toml::Value>,
     airsim: Option<toml::Value>,
+    worlds: Option<toml::Value>,
 }
 
 impl Default for EnvConfig {
@@ -49,6 +52,7 @@ impl Default for EnvConfig {
             train: None,
             servo: None,
             airsim: None,
+            worlds: None,
         }
     }
 }
@@ -105,6 +109,12 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
 /// The Rust env of `cfg`, built as `skyfollow train` builds it for the
 /// embedded backend (crates/train/src/setup.rs).
 pub fn build_env(cfg: &EnvConfig) -> Result<RustEnv, String> {
+    if cfg.world == "generated" {
+        return Err("bad value for `world`: \"generated\" (a new world per episode) is not \
+                    available from Python yet: pass a world file written by \
+                    `skyfollow worlds generate`"
+            .into());
+    }
     let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone())
         .map_err(|e| format!("world {:?}: {e}", cfg.world))?;
     let detector =
