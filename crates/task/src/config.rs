@@ -106,8 +106,14 @@ pub struct RewardConfig {
     /// Reward on a collision (the episode then terminates).
     pub collision: f32,
     /// Weight of `sqrt(2)/2 - l` when the person is detected (`l`: distance
-    /// of the box centre from the image centre, normalised coordinates).
+    /// of the box centre from the point `(0.5, centre_y)`, normalised
+    /// coordinates).
     pub tracking_weight: f32,
+    /// Height in the image (0 top, 1 bottom) where the tracking term wants
+    /// the box centre. The article centres it (0.5), which holds the drone
+    /// at the person's waist, in the way of a person who turns back; about
+    /// 0.75 holds it above their head, so they can walk under it.
+    pub centre_y: f32,
     /// Weight of `v * cos(omega) * dt` when the person is not detected
     /// (Xie et al.: fast, straight, collision-free search).
     pub search_weight: f32,
@@ -126,6 +132,7 @@ impl Default for RewardConfig {
         Self {
             collision: -10.0,
             tracking_weight: 1.0,
+            centre_y: 0.5,
             search_weight: 1.0,
             distance_weight: 0.0,
             target_box_height: 0.5,
@@ -257,6 +264,15 @@ impl TaskConfig {
                     format!("{v}: expected a finite number"),
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&r.centre_y) {
+            return Err(bad(
+                "task.reward.centre_y",
+                format!(
+                    "{}: expected a height in the image from 0 (top) to 1 (bottom)",
+                    r.centre_y
+                ),
+            ));
         }
         Ok(())
     }

@@ -11,8 +11,13 @@ pub const MAX_CENTRING_ERROR: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
 /// Distance of the box centre from the image centre, normalised coordinates.
 pub fn centring_error(detection: &Detection) -> f32 {
+    error_from(detection, 0.5)
+}
+
+/// Distance of the box centre from `(0.5, centre_y)`, normalised coordinates.
+fn error_from(detection: &Detection, centre_y: f32) -> f32 {
     let (cx, cy) = detection.centre();
-    ((cx - 0.5).powi(2) + (cy - 0.5).powi(2)).sqrt()
+    ((cx - 0.5).powi(2) + (cy - centre_y).powi(2)).sqrt()
 }
 
 /// What happened on one step, as the reward sees it.
@@ -31,7 +36,8 @@ pub struct StepOutcome<'a> {
 /// The reward for one step.
 ///
 /// - collision: `collision` (-10);
-/// - detected: `tracking_weight * (sqrt(2)/2 - l)`, plus the optional
+/// - detected: `tracking_weight * (sqrt(2)/2 - l)`, `l` measured from
+///   `(0.5, centre_y)` (the image centre by default), plus the optional
 ///   distance term;
 /// - not detected: `search_weight * v * cos(omega) * dt`, minus the optional
 ///   `lost_penalty` when the person was seen on the step before.
@@ -41,7 +47,7 @@ pub fn reward(cfg: &RewardConfig, o: &StepOutcome) -> f32 {
     }
     match o.detection {
         Some(d) => {
-            let mut r = cfg.tracking_weight * (MAX_CENTRING_ERROR - centring_error(d));
+            let mut r = cfg.tracking_weight * (MAX_CENTRING_ERROR - error_from(d, cfg.centre_y));
             if cfg.distance_weight != 0.0 {
                 let h = d.bbox[3] - d.bbox[1];
                 r -= cfg.distance_weight * (h - cfg.target_box_height).abs();
@@ -99,6 +105,24 @@ mod tests {
         assert!(r.abs() < 1e-6, "{r}");
         let d = det([1.0, 1.0, 1.0, 1.0]);
         assert!(reward(&RewardConfig::default(), &outcome(Some(&d))).abs() < 1e-6);
+    }
+
+    #[test]
+    fn centre_y_moves_where_the_box_earns_most() {
+        let cfg = RewardConfig {
+            centre_y: 0.75,
+            ..RewardConfig::default()
+        };
+        let low = det([0.4, 0.6, 0.6, 0.9]);
+        let mid = det([0.4, 0.3, 0.6, 0.7]);
+        let (r_low, r_mid) = (
+            reward(&cfg, &outcome(Some(&low))),
+            reward(&cfg, &outcome(Some(&mid))),
+        );
+        assert!((r_low - 2f32.sqrt() / 2.0).abs() < 1e-6, "{r_low}");
+        assert!((r_mid - (2f32.sqrt() / 2.0 - 0.25)).abs() < 1e-6, "{r_mid}");
+        // The measure stays the article's: distance from the image centre.
+        assert!((centring_error(&low) - 0.25).abs() < 1e-6);
     }
 
     #[test]

@@ -86,10 +86,12 @@ pub fn train_all(
                     let result = train_one(base, r, interrupt);
                     match result {
                         Ok(()) => on_done(r, done.fetch_add(1, Ordering::SeqCst) + 1, runs.len()),
-                        Err(e) => errors
-                            .lock()
-                            .unwrap()
-                            .push(format!("{}: {e:#}", r.dir.display())),
+                        Err(e) => {
+                            // Said now, not only at the end: the other runs go on.
+                            let msg = format!("{}: {e:#}", r.dir.display());
+                            eprintln!("run failed (the others go on): {msg}");
+                            errors.lock().unwrap().push(msg);
+                        }
                     }
                 })
             });

@@ -330,8 +330,24 @@ impl Trainer {
         let budget = self.cfg.task.max_steps;
         let mut stats = EpisodeStats::new(seed, budget);
         if resumed {
+            // Without a saved replay buffer (`save_replay = false`) the
+            // buffer is empty: refill it with the episode in flight, so the
+            // next step has a start to follow.
+            let refill = self.agent.replay().is_empty();
+            if refill {
+                self.agent.observe_reset(obs.latest())?;
+            }
             for &a in &self.state.episode_actions {
                 let s = self.env.step(a as usize)?;
+                if refill {
+                    self.agent.observe_step(
+                        a as usize,
+                        s.reward,
+                        s.obs.latest(),
+                        s.terminated,
+                        s.truncated,
+                    )?;
+                }
                 stats.record(s.reward, &s.info, s.truncated);
                 obs = s.obs;
             }

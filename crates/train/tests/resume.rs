@@ -111,3 +111,31 @@ fn same_seed_same_run() {
         );
     }
 }
+
+/// The default `save_replay = false`: a run stopped mid-episode resumes and
+/// finishes (the buffer is refilled from the episode in flight), though not
+/// bit for bit.
+#[test]
+fn resume_without_a_saved_replay_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = small_config();
+    cfg.agent.save_replay = false;
+    let b = start(
+        dir.path(),
+        cfg,
+        TrainOptions {
+            stop_at: Some(130),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(!b.finished);
+    let b = resume(dir.path(), TrainOptions::default()).unwrap();
+    assert!(b.finished);
+    assert_eq!(b.steps, 240);
+    let rows = skyfollow_train::metrics::read_metrics(&dir.path().join("metrics.csv")).unwrap();
+    assert!(
+        rows.iter().rev().take(2).any(|r| r.loss.is_finite()),
+        "no updates after the resume"
+    );
+}

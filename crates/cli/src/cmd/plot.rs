@@ -35,9 +35,13 @@ pub struct CompareArgs {
     /// Comma-separated exploration strategies.
     #[arg(long, default_value = "epsilon,adaptive-epsilon,convergence")]
     pub explore: String,
-    /// Seeds per strategy (seeds 1..=N).
+    /// Seeds per strategy (seeds 1..=N, or from --first-seed).
     #[arg(long, default_value_t = 5)]
     pub seeds: u64,
+    /// First seed: runs use seeds K..K+N-1, so a tuning sweep can use seeds
+    /// the comparison never sees (for example `--first-seed 101`).
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
     /// Steps per run; overrides `train.total_steps`.
     #[arg(long)]
     pub steps: Option<u64>,
@@ -94,7 +98,10 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<()> {
         c.validate()
             .map_err(|e| anyhow::anyhow!("--explore {s}: {e:#}"))?;
     }
-    let seeds: Vec<u64> = (1..=a.seeds).collect();
+    let seeds: Vec<u64> = (0..a.seeds)
+        .map(|i| a.first_seed.checked_add(i))
+        .collect::<Option<_>>()
+        .ok_or_else(|| anyhow::anyhow!("--first-seed {}: seeds past u64::MAX", a.first_seed))?;
     let runs = plan(&a.out, &strategies, &seeds);
     let interrupt = Arc::new(AtomicBool::new(false));
     {
