@@ -240,3 +240,38 @@ fn the_17_action_table_flies_backwards_and_the_servo_backs_away() {
     let mut servo = ServoPolicy::new(Default::default(), commands[..8].to_vec(), 20.0);
     assert!(commands[servo.act(&obs, &close)].forward > 0.0);
 }
+
+#[test]
+fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
+    use skyfollow_task::{evaluate, ActionSpec, EpisodeEnd, ServoConfig, ServoPolicy};
+    // The Hallway's turn-back, where the plain servo is walked into: above
+    // the person's head it hovers, they pass under it, it turns round. At
+    // 42x42 and 600 steps each episode holds several turn-backs.
+    let mut task = TaskConfig::default();
+    task.actions = ActionSpec::backward_table();
+    task.observation.width = 42;
+    task.observation.height = 42;
+    let sim_cfg = SimConfig {
+        width: 42,
+        height: 42,
+        ..SimConfig::default()
+    };
+    let sim = EmbeddedSim::load("hallway", sim_cfg).unwrap();
+    let detector = GroundTruthDetector::new(GroundTruthConfig::default()).unwrap();
+    let mut e = FollowEnv::new(sim, detector, task).unwrap();
+    let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
+    let cfg = ServoConfig {
+        pass_under: true,
+        ..ServoConfig::default()
+    };
+    let mut servo = ServoPolicy::new(cfg, commands, 20.0);
+    let s = evaluate(&mut e, &mut servo, 2, 1000, |_| {}).unwrap();
+    assert!(
+        s.per_episode
+            .iter()
+            .all(|ep| ep.end == EpisodeEnd::Truncated),
+        "{:?}",
+        s.per_episode
+    );
+    assert!(s.follow_rate > 0.85, "follow rate {}", s.follow_rate);
+}

@@ -149,7 +149,11 @@ pub struct EvalNumbers {
 
 /// Reads a run directory (metrics, config and final evaluation).
 pub fn load_run(spec: RunSpec) -> anyhow::Result<RunData> {
-    let rows = read_metrics(&spec.dir.join("metrics.csv"))?;
+    // The agent's own episodes: those a teacher flew are not its learning.
+    let rows: Vec<EpisodeRow> = read_metrics(&spec.dir.join("metrics.csv"))?
+        .into_iter()
+        .filter(|r| !r.teacher)
+        .collect();
     let cfg = RunConfig::load(&spec.dir.join("config.toml"))?;
     let summary: serde_json::Value = std::fs::read(spec.dir.join("summary.json"))
         .ok()

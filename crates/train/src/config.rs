@@ -88,7 +88,7 @@ pub struct TrainConfig {
     /// Checkpoints kept on disk (the newest ones).
     pub keep_checkpoints: usize,
     /// Greedy evaluation every this many steps (0: only at the end); the best
-    /// by mean return is saved as `best.safetensors`.
+    /// by follow rate (ties by mean return) is saved as `best.safetensors`.
     pub eval_every: u64,
     /// Episodes per evaluation.
     pub eval_episodes: usize,
@@ -97,6 +97,18 @@ pub struct TrainConfig {
     pub eval_seed: u64,
     /// Write loss/Q scalars to TensorBoard every this many updates.
     pub log_every_updates: u64,
+    /// Demonstrations, off when empty: `servo` (with the `[servo]` settings)
+    /// flies some early episodes instead of the agent. Their transitions go
+    /// to the replay buffer like the agent's own, so off-policy Q-learning
+    /// learns from a behaviour exploration rarely finds (the pass-under servo
+    /// in the Hallway); metrics.csv marks those episodes `teacher`.
+    pub teacher: String,
+    /// The first `teacher_fraction * total_steps` steps are where episodes
+    /// may be the teacher's.
+    pub teacher_fraction: f64,
+    /// Probability that an episode starting in that window is the
+    /// teacher's, drawn from the episode's seed (a resumed run draws the same).
+    pub teacher_probability: f64,
 }
 
 impl Default for TrainConfig {
@@ -109,6 +121,9 @@ impl Default for TrainConfig {
             eval_episodes: 5,
             eval_seed: 1_000_000,
             log_every_updates: 100,
+            teacher: String::new(),
+            teacher_fraction: 0.3,
+            teacher_probability: 0.5,
         }
     }
 }
@@ -220,6 +235,20 @@ impl RunConfig {
         }
         if t.log_every_updates == 0 {
             bail!("bad value for `train.log_every_updates`: 0: expected at least 1");
+        }
+        if !["", "servo"].contains(&t.teacher.as_str()) {
+            bail!(
+                "bad value for `train.teacher`: {:?}: expected \"\" (off) or \"servo\"",
+                t.teacher
+            );
+        }
+        for (k, v) in [
+            ("teacher_fraction", t.teacher_fraction),
+            ("teacher_probability", t.teacher_probability),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                bail!("bad value for `train.{k}`: {v}: expected a fraction from 0 to 1");
+            }
         }
         self.airsim
             .validate()

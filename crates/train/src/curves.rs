@@ -263,6 +263,7 @@ mod tests {
                 explore_fraction: 0.0,
                 convergence_error: 0.0,
                 loss: 0.0,
+                teacher: false,
             })
             .collect()
     }

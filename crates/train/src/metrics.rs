@@ -36,6 +36,10 @@ pub struct EpisodeRow {
     pub convergence_error: f64,
     /// Mean training loss over the episode's updates (NaN before learning starts).
     pub loss: f64,
+    /// The episode was flown by `train.teacher`, not the agent (false in
+    /// logs written before it existed). Learning curves leave these out.
+    #[serde(default)]
+    pub teacher: bool,
 }
 
 fn nan() -> f64 {
@@ -85,7 +89,7 @@ impl CsvLog {
 }
 
 /// The columns of `metrics.csv`, in [`EpisodeRow`]'s order.
-pub const METRICS_HEADER: [&str; 15] = [
+pub const METRICS_HEADER: [&str; 16] = [
     "step",
     "episode",
     "seed",
@@ -101,6 +105,7 @@ pub const METRICS_HEADER: [&str; 15] = [
     "explore_fraction",
     "convergence_error",
     "loss",
+    "teacher",
 ];
 
 /// Reads a run's `metrics.csv`.
@@ -133,6 +138,7 @@ mod tests {
             explore_fraction: 0.2,
             convergence_error: f64::NAN,
             loss: 0.01,
+            teacher: false,
         }
     }
 

@@ -324,9 +324,19 @@ impl Trainer {
                 })
                 .unwrap_or_default();
 
+        let mut teacher = match self.cfg.train.teacher.as_str() {
+            "" => None,
+            name => Some(crate::policies::build_policy(name, &self.cfg, &self.env)?),
+        };
+
         // Stand at the start of the episode in flight (replaying its actions on resume).
         let seed = episode_seed(self.cfg.seed, self.state.episode);
-        let (mut obs, _) = self.env.reset(seed)?;
+        let (mut obs, mut info) = self.env.reset(seed)?;
+        let episode_start = self.state.step - self.state.episode_actions.len() as u64;
+        let mut by_teacher = teacher.is_some() && self.teacher_flies(seed, episode_start);
+        if let Some(t) = teacher.as_mut() {
+            t.reset(seed);
+        }
         let budget = self.cfg.task.max_steps;
         let mut stats = EpisodeStats::new(seed, budget);
         if resumed {
@@ -338,6 +348,10 @@ impl Trainer {
                 self.agent.observe_reset(obs.latest())?;
             }
             for &a in &self.state.episode_actions {
+                if by_teacher {
+                    // Its state (the side it last saw the person) follows the replay.
+                    teacher.as_mut().map(|t| t.act(&obs, &info));
+                }
                 let s = self.env.step(a as usize)?;
                 if refill {
                     self.agent.observe_step(
@@ -350,6 +364,7 @@ impl Trainer {
                 }
                 stats.record(s.reward, &s.info, s.truncated);
                 obs = s.obs;
+                info = s.info;
             }
         } else {
             self.agent.observe_reset(obs.latest())?;
@@ -363,8 +378,12 @@ impl Trainer {
                 bar.println("interrupted: writing a checkpoint");
                 break;
             }
-            // 1. act (the exploration strategy decides), 2. step the Env.
-            let (action, _explored) = self.agent.act(&obs.data, self.state.step)?;
+            // 1. act (the exploration strategy decides, or the teacher
+            // flies this episode), 2. step the Env.
+            let action = match teacher.as_mut() {
+                Some(t) if by_teacher => t.act(&obs, &info),
+                _ => self.agent.act(&obs.data, self.state.step)?.0,
+            };
             let s = self.env.step(action)?;
             self.state.step += 1;
             let step = self.state.step;
@@ -388,7 +407,8 @@ impl Trainer {
             self.state.episode_actions.push(action as u32);
             // 5. at the episode's end: log it and start the next one.
             if s.terminated || s.truncated {
-                let row = self.episode_row(&stats);
+                let mut row = self.episode_row(&stats);
+                row.teacher = by_teacher;
                 self.log_episode(&row)?;
                 recent.push_front(row.episode_return);
                 recent.truncate(20);
@@ -397,12 +417,17 @@ impl Trainer {
                 self.state.loss_sum = 0.0;
                 self.state.loss_count = 0;
                 let seed = episode_seed(self.cfg.seed, self.state.episode);
-                obs = self.env.reset(seed)?.0;
+                (obs, info) = self.env.reset(seed)?;
+                by_teacher = teacher.is_some() && self.teacher_flies(seed, self.state.step);
+                if let Some(t) = teacher.as_mut() {
+                    t.reset(seed);
+                }
                 stats = EpisodeStats::new(seed, budget);
                 self.agent.observe_reset(obs.latest())?;
                 self.agent.reset_diagnostics();
             } else {
                 obs = s.obs;
+                info = s.info;
             }
             if self.cfg.train.eval_every > 0 && step % self.cfg.train.eval_every == 0 {
                 let summary = self.evaluate(&mut eval_env)?;
@@ -460,6 +485,17 @@ impl Trainer {
         })
     }
 
+    /// Whether `train.teacher` flies the episode of `seed` that starts at
+    /// global step `start`: inside the teacher's window, with
+    /// `teacher_probability`, drawn from the seed alone.
+    fn teacher_flies(&self, seed: u64, start: u64) -> bool {
+        let t = &self.cfg.train;
+        let window = (t.teacher_fraction * t.total_steps as f64) as u64;
+        // A second SplitMix64 draw of the seed: independent of the world's own use of it.
+        let u = (episode_seed(seed ^ 0x7eac_4e25, 1) >> 11) as f64 / (1u64 << 53) as f64;
+        start < window && u < t.teacher_probability
+    }
+
     fn episode_row(&self, stats: &EpisodeStats) -> EpisodeRow {
         let diag = self.agent.diagnostics();
         let get = |k: &str| {
@@ -487,6 +523,7 @@ impl Trainer {
             } else {
                 self.state.loss_sum / self.state.loss_count as f64
             },
+            teacher: false,
         }
     }
 

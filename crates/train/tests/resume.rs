@@ -25,9 +25,13 @@ fn small_config() -> RunConfig {
 }
 
 fn run_pair(strategy: &str) {
-    let dir = tempfile::tempdir().unwrap();
     let mut cfg = small_config();
     cfg.agent.exploration.strategy = strategy.into();
+    check_exact(cfg, strategy);
+}
+
+fn check_exact(cfg: RunConfig, strategy: &str) {
+    let dir = tempfile::tempdir().unwrap();
     let one = dir.path().join("one");
     let two = dir.path().join("two");
 
@@ -81,6 +85,30 @@ fn resume_is_exact_with_epsilon() {
 #[test]
 fn resume_is_exact_with_convergence() {
     run_pair("convergence");
+}
+
+/// A teacher (the servo) flies the episodes that start in its window; the
+/// agent the rest; resume stays exact with one mid-episode.
+#[test]
+fn teacher_episodes_are_marked_and_resume_is_exact() {
+    let mut cfg = small_config();
+    cfg.train.teacher = "servo".into();
+    cfg.train.teacher_fraction = 0.5;
+    cfg.train.teacher_probability = 1.0;
+    check_exact(cfg.clone(), "epsilon with a teacher");
+    let dir = tempfile::tempdir().unwrap();
+    start(dir.path(), cfg, TrainOptions::default()).unwrap();
+    let rows = skyfollow_train::metrics::read_metrics(&dir.path().join("metrics.csv")).unwrap();
+    let mut start_step = 0;
+    for r in &rows {
+        assert_eq!(
+            r.teacher,
+            start_step < 120,
+            "episode starting at step {start_step}"
+        );
+        start_step = r.step;
+    }
+    assert!(rows.iter().any(|r| r.teacher) && rows.iter().any(|r| !r.teacher));
 }
 
 #[test]

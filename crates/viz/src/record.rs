@@ -233,6 +233,8 @@ fn info_lines(rec: &StepRecord) -> Vec<(String, Rgb<u8>)> {
         (format!("step   {}", rec.step), TEXT),
         (format!("reward {:+.3}", rec.reward), TEXT),
         (format!("return {:+.2}", rec.episode_return), TEXT),
+        // NED: z grows downward, so the height above the floor is -z.
+        (format!("height {:.2} m", -rec.drone.position.z), TEXT),
         (action, TEXT),
         status,
     ]

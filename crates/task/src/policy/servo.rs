@@ -34,10 +34,28 @@ pub struct ServoConfig {
     pub far_box_height: f32,
     /// Depth (m) ahead under which it creeps and turns away.
     pub obstacle_distance: f32,
-    /// When the person is about to walk into the drone and the table has an
-    /// action that climbs in place, climb over them instead of backing away
-    /// or turning (the Hallway is 3 m high, the person 1.75 m).
-    pub pass_over: bool,
+    /// Fly above the person's head and let them walk under the drone: hold
+    /// `ceiling_clearance` below the ceiling, hover when near them, turn
+    /// round after they pass (see [`ServoPolicy`]). Needs a table that can
+    /// climb in place (the 17-action table; without one it is the plain
+    /// servo) and a ceiling in reach of the camera's top row.
+    pub pass_under: bool,
+    /// `pass_under`: metres between the drone and the ceiling it holds, read
+    /// as the depth at the top row of the image (45 degrees up at the default
+    /// 90-degree field of view, where planar depth is the clearance). At 0.5
+    /// in the 3 m Hallway the drone flies at 2.5 m, above a 1.75 m person.
+    pub ceiling_clearance: f32,
+    /// `pass_under`: box height above which the drone hovers and lets the
+    /// person come (seen from above, the box is shorter than at their height).
+    pub hover_box_height: f32,
+    /// `pass_under`: box height below which it flies at 2 m/s, else 1 m/s.
+    pub cruise_box_height: f32,
+    /// `pass_under`: nearest depth (m) beside it, at the horizon, under which
+    /// it turns away from the wall or protrusion on that side.
+    pub side_clearance: f32,
+    /// `pass_under`: horizontal box-centre offset beyond which it turns
+    /// toward the person.
+    pub yaw_deadband: f32,
 }
 
 impl Default for ServoConfig {
@@ -49,7 +67,12 @@ impl Default for ServoConfig {
             near_box_height: 0.45,
             far_box_height: 0.3,
             obstacle_distance: 1.5,
-            pass_over: false,
+            pass_under: false,
+            ceiling_clearance: 0.5,
+            hover_box_height: 0.3,
+            cruise_box_height: 0.2,
+            side_clearance: 0.8,
+            yaw_deadband: 0.06,
         }
     }
 }
@@ -112,6 +135,79 @@ impl ServoPolicy {
         )
     }
 
+    /// Depths (m) the pass-under follower reads from the newest frame: the
+    /// ceiling clearance (median of the top row's centre third) and the
+    /// nearest depth in the left and right quarters of the horizon band
+    /// (rows 2/5 to 3/5, clear of floor and ceiling).
+    fn clearances(&self, obs: &Observation) -> (f32, f32, f32) {
+        let (w, h) = (obs.width, obs.height);
+        let f = obs.latest();
+        let to_m = |v: u8| v as f32 / 255.0 * self.d_max;
+        let mut top: Vec<u8> = f[w / 3..(2 * w) / 3].to_vec();
+        top.sort_unstable();
+        let ceiling = top.get(top.len() / 2).map_or(self.d_max, |&v| to_m(v));
+        let band = |x0: usize, x1: usize| {
+            let mut m = u8::MAX;
+            for y in (2 * h) / 5..(3 * h) / 5 {
+                for &v in &f[y * w + x0..y * w + x1] {
+                    m = m.min(v);
+                }
+            }
+            to_m(m)
+        };
+        (ceiling, band(0, w / 4), band((3 * w) / 4, w))
+    }
+
+    /// The `pass_under` follower. Above the person's head it cannot be walked
+    /// into: when they turn back it hovers, they pass beneath, and it turns
+    /// toward the side it last saw them until they are in view again.
+    /// Altitude comes first (climb or descend in place toward
+    /// `ceiling_clearance`), then walls beside it, then steering, then speed.
+    fn act_pass_under(&mut self, obs: &Observation, info: &StepInfo) -> usize {
+        let c = &self.cfg;
+        let (ceiling, left, right) = self.clearances(obs);
+        let cmd = |forward: f32, vertical: f32, yaw_deg: f32| VelocityCommand {
+            forward,
+            vertical,
+            yaw_rate: yaw_deg.to_radians(),
+        };
+        // Dead band of 0.15 m around the wanted clearance, so it does not
+        // climb and sink on alternate steps.
+        let vertical = if ceiling > c.ceiling_clearance + 0.15 {
+            -0.5
+        } else if ceiling < c.ceiling_clearance - 0.15 {
+            0.5
+        } else {
+            0.0
+        };
+        let want = match &info.detection {
+            Some(d) => {
+                let ex = d.centre().0 - 0.5;
+                self.last_side = if ex >= 0.0 { 1.0 } else { -1.0 };
+                let near = d.bbox[3] - d.bbox[1] > c.hover_box_height;
+                let far = d.bbox[3] - d.bbox[1] < c.cruise_box_height;
+                if vertical != 0.0 {
+                    cmd(if near { 0.0 } else { 1.0 }, vertical, 0.0)
+                } else if !near && left.min(right) < c.side_clearance {
+                    cmd(1.0, 0.0, if left < right { 30.0 } else { -30.0 })
+                } else if ex.abs() > c.yaw_deadband {
+                    if near {
+                        cmd(0.25, 0.0, 60.0 * ex.signum())
+                    } else {
+                        cmd(1.0, 0.0, 30.0 * ex.signum())
+                    }
+                } else if near {
+                    cmd(0.0, 0.0, 0.0)
+                } else {
+                    cmd(if far { 2.0 } else { 1.0 }, 0.0, 0.0)
+                }
+            }
+            None if vertical != 0.0 => cmd(0.0, vertical, 0.0),
+            None => cmd(0.25, 0.0, 60.0 * self.last_side),
+        };
+        self.nearest_action(want)
+    }
+
     fn nearest_action(&self, want: VelocityCommand) -> usize {
         let cost = |c: &VelocityCommand| {
             (c.forward - want.forward).powi(2)
@@ -132,6 +228,9 @@ impl Policy for ServoPolicy {
         self.last_side = 1.0;
     }
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
+        if self.cfg.pass_under && self.can_climb_in_place {
+            return self.act_pass_under(obs, info);
+        }
         let c = &self.cfg;
         let bbox = info.detection.as_ref().map(|d| d.bbox);
         let (left, ahead, right) = self.depth_ahead(obs, bbox);
@@ -143,13 +242,6 @@ impl Policy for ServoPolicy {
                 self.last_side = if ex >= 0.0 { 1.0 } else { -1.0 };
                 let box_h = d.bbox[3] - d.bbox[1];
                 let steer = (c.yaw_gain * ex).clamp(-30.0, 30.0);
-                if c.pass_over && self.can_climb_in_place && box_h > c.too_close_box_height {
-                    return self.nearest_action(VelocityCommand {
-                        forward: 0.0,
-                        vertical: -0.5,
-                        yaw_rate: 0.0,
-                    });
-                }
                 // With backward actions: back away from a person about to
                 // walk into the drone, hold still near them, keep them centred.
                 // Without (the article's table every action moves forward, so
