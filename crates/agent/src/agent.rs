@@ -1,14 +1,12 @@
 //! The facade the training loop calls: acting, storing, learning, checkpoints.
 
-use crate::conv::ConvImpl;
 use crate::explore::{argmax, Exploration, QSource};
 use crate::fused::{Actor, NetLayout};
 use crate::io::{f32_tensors_from_bytes, read_metadata, save_f32_tensors, write_atomic};
-use crate::learner::{Learner, Net, UpdateStats};
+use crate::learner::{Learner, LearnerKind, Net, UpdateStats};
 use crate::qnet::{param_shapes, ObsShape, PARAM_NAMES};
 use crate::replay::{u8_to_unit, Batch, ReplayBuffer};
 use crate::{AgentConfig, AgentError, TargetUpdate};
-use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -94,23 +92,11 @@ impl Agent {
         total_steps: u64,
         seed: u64,
     ) -> Result<Self, AgentError> {
-        Self::new_on(cfg, shape, n_actions, total_steps, seed, &Device::Cpu)
-    }
-
-    /// Like [`Self::new`] on a given device.
-    pub fn new_on(
-        cfg: AgentConfig,
-        shape: ObsShape,
-        n_actions: usize,
-        total_steps: u64,
-        seed: u64,
-        device: &Device,
-    ) -> Result<Self, AgentError> {
         cfg.validate()?;
         crate::qnet::check_network(shape, n_actions).map_err(AgentError::Config)?;
         cfg.check_replay(shape.frame_len())?;
-        let conv = ConvImpl::resolve(cfg.conv, device);
-        let learner = Learner::new(&cfg, shape, n_actions, conv, device, &mut stream(seed, 0))?;
+        let kind = LearnerKind::resolve(cfg.learner);
+        let learner = Learner::new(&cfg, shape, n_actions, kind, &mut stream(seed, 0))?;
         let exploration = crate::explore::from_config(&cfg.exploration, total_steps)?;
         let replay = ReplayBuffer::new(shape.frames, shape.frame_len(), cfg.buffer_size);
         Ok(Self {
@@ -137,9 +123,9 @@ impl Agent {
     pub fn n_actions(&self) -> usize {
         self.n_actions
     }
-    /// The convolution implementation in use.
-    pub fn conv_impl(&self) -> ConvImpl {
-        self.learner.conv_impl()
+    /// The learner in use.
+    pub fn learner_kind(&self) -> LearnerKind {
+        self.learner.kind()
     }
     pub fn learner(&self) -> &Learner {
         &self.learner

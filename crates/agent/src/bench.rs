@@ -8,7 +8,7 @@
 //! (with the u8 to f32 conversion) is timed separately.
 
 use crate::qnet::ObsShape;
-use crate::{Agent, AgentConfig, AgentError, ConvChoice, Precision};
+use crate::{Agent, AgentConfig, AgentError, LearnerChoice, LearnerKind, Precision};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -27,7 +27,7 @@ pub struct TrainBenchOptions {
     pub warmup: usize,
     /// Worker threads (rayon pool); `None` = all cores.
     pub threads: Option<usize>,
-    pub conv: ConvChoice,
+    pub learner: LearnerChoice,
     pub precision: Precision,
     pub seed: u64,
 }
@@ -43,7 +43,7 @@ impl Default for TrainBenchOptions {
             steps: 20,
             warmup: 3,
             threads: None,
-            conv: ConvChoice::Auto,
+            learner: LearnerChoice::Auto,
             precision: Precision::F32,
             seed: 0,
         }
@@ -54,6 +54,8 @@ impl Default for TrainBenchOptions {
 #[derive(Clone, Debug, Serialize)]
 pub struct TrainBenchReport {
     pub framework: &'static str,
+    /// The learner that ran (`candle`, `fused` or `fused-bf16-amx`); the key
+    /// is `conv`, as in the PyTorch script's JSON.
     pub conv: &'static str,
     pub batch: usize,
     pub frames: usize,
@@ -102,7 +104,7 @@ fn run(opts: &TrainBenchOptions, threads: usize) -> Result<TrainBenchReport, Age
     let cfg = AgentConfig {
         batch_size: opts.batch,
         buffer_size: 4096,
-        conv: opts.conv,
+        learner: opts.learner,
         precision: opts.precision,
         ..AgentConfig::default()
     };
@@ -150,7 +152,7 @@ fn run(opts: &TrainBenchOptions, threads: usize) -> Result<TrainBenchReport, Age
         .collect::<Result<_, _>>()?;
     lat.sort_by(f64::total_cmp);
     Ok(TrainBenchReport {
-        framework: if agent.conv_impl() == crate::ConvImpl::Fused {
+        framework: if agent.learner_kind() == LearnerKind::Fused {
             "skyfollow-fused"
         } else {
             "skyfollow-candle"

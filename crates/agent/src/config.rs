@@ -43,9 +43,11 @@ pub struct AgentConfig {
     /// Save the replay buffer with each checkpoint, so that resume is exact
     /// (costs about `buffer_size * H * W` bytes on disk). Default `false`.
     pub save_replay: bool,
-    /// Which implementation runs the network. Default `auto` (the fused CPU
-    /// learner on CPU, candle's graph on CUDA).
-    pub conv: ConvChoice,
+    /// Which learner runs the update. Default `auto` (the fused learner).
+    /// Read as `conv` too: the key's name before the `fast` learner was
+    /// retired, which older runs' `config.toml` still carry.
+    #[serde(alias = "conv")]
+    pub learner: LearnerChoice,
     /// Arithmetic of the fused learner's products: `bf16` (default: forward
     /// and backward operands rounded to bf16 on AMX tiles, f32 accumulation;
     /// Adam and the master weights stay f32; about 2x the f32 update, with
@@ -73,7 +75,7 @@ impl Default for AgentConfig {
             huber_delta: 1.0,
             exploration: ExplorationConfig::default(),
             save_replay: false,
-            conv: ConvChoice::Auto,
+            learner: LearnerChoice::Auto,
             precision: Precision::Bf16,
         }
     }
@@ -97,20 +99,42 @@ impl Default for TargetUpdate {
     }
 }
 
-/// Convolution implementation behind the network's one convolution seam.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// The learner that runs the update (`agent.learner`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum ConvChoice {
-    /// `fused` on CPU, `candle` on CUDA.
+pub enum LearnerChoice {
+    /// `fused`.
     Auto,
-    /// candle's own `conv2d` (the reference; the only one on CUDA).
+    /// candle's graph and `conv2d`: the reference the tests hold `fused` to.
     Candle,
-    /// im2col/col2im on the `gemm` crate with a hand-written backward, inside
-    /// candle's graph (CPU only).
-    Fast,
     /// The fused CPU learner: the whole update on flat buffers, no graph
-    /// (CPU only; the fastest).
+    /// (the fastest).
     Fused,
+}
+
+impl LearnerChoice {
+    /// The accepted values, as configs spell them.
+    pub const NAMES: [&'static str; 3] = ["auto", "candle", "fused"];
+}
+
+/// By hand rather than derived, so that the retired `fast` learner gets an
+/// error saying so instead of serde's bare "unknown variant".
+impl<'de> Deserialize<'de> for LearnerChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        let expected = LearnerChoice::NAMES.join(", ");
+        match s.as_str() {
+            "auto" => Ok(LearnerChoice::Auto),
+            "candle" => Ok(LearnerChoice::Candle),
+            "fused" => Ok(LearnerChoice::Fused),
+            "fast" => Err(serde::de::Error::custom(format!(
+                "agent.learner (formerly agent.conv) = \"fast\": the fast learner was retired; expected one of {expected}"
+            ))),
+            _ => Err(serde::de::Error::custom(format!(
+                "agent.learner = {s:?}: expected one of {expected}"
+            ))),
+        }
+    }
 }
 
 /// Arithmetic of the fused learner's matrix products.

@@ -1,4 +1,4 @@
-//! Raw access to candle CPU tensors, for the hand-written kernels.
+//! Raw access to candle CPU tensors, for the candle learner's Adam (`adam.rs`).
 
 use candle_core::{CpuStorage, Layout, Result, Storage, Tensor};
 

@@ -1,13 +1,39 @@
 //! The double-DQN learner: online and target networks, Huber loss, Adam.
 
 use crate::adam::Adam;
-use crate::conv::ConvImpl;
 use crate::fused::{FusedLearner, NetLayout, Prec, UpdateParams};
 use crate::qnet::{ObsShape, QNetwork, PARAM_NAMES};
 use crate::replay::Batch;
-use crate::{AgentConfig, AgentError, TargetUpdate};
+use crate::{AgentConfig, AgentError, LearnerChoice, TargetUpdate};
 use candle_core::{DType, Device, Tensor};
 use rand_chacha::ChaCha8Rng;
+
+/// The learner that runs: [`LearnerChoice`] with `auto` resolved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LearnerKind {
+    /// candle's graph (the reference).
+    Candle,
+    /// The fused CPU learner ([`crate::fused`]), no graph at all.
+    Fused,
+}
+
+impl LearnerKind {
+    /// `auto` is the fused learner.
+    pub fn resolve(choice: LearnerChoice) -> Self {
+        match choice {
+            LearnerChoice::Candle => LearnerKind::Candle,
+            LearnerChoice::Auto | LearnerChoice::Fused => LearnerKind::Fused,
+        }
+    }
+
+    /// The name reported by benchmarks.
+    pub fn name(self) -> &'static str {
+        match self {
+            LearnerKind::Candle => "candle",
+            LearnerKind::Fused => "fused",
+        }
+    }
+}
 
 /// What one gradient update measured.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,7 +91,7 @@ pub enum Net {
     Target,
 }
 
-/// candle's graph: the reference (CPU and CUDA).
+/// candle's graph: the reference.
 pub struct CandleNets {
     pub online: QNetwork,
     pub target: QNetwork,
@@ -81,7 +107,7 @@ enum Backend {
 /// fused CPU learner ([`crate::fused`]).
 pub struct Learner {
     backend: Backend,
-    conv: ConvImpl,
+    kind: LearnerKind,
     gamma: f32,
     huber_delta: f64,
     max_grad_norm: f64,
@@ -89,25 +115,20 @@ pub struct Learner {
 }
 
 impl Learner {
-    /// Fresh networks (target = copy of online) initialised from `rng`. The
-    /// same seed gives the same initial weights whatever `conv` is.
+    /// Fresh networks (target = copy of online) on the CPU, initialised
+    /// from `rng`. The same seed gives the same initial weights whatever
+    /// `kind` is: both draw them through candle's [`QNetwork`].
     pub fn new(
         cfg: &AgentConfig,
         shape: ObsShape,
         n_actions: usize,
-        conv: ConvImpl,
-        device: &Device,
+        kind: LearnerKind,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self, AgentError> {
-        let net_conv = if conv == ConvImpl::Fused {
-            ConvImpl::Fast
-        } else {
-            conv
-        };
-        let online = QNetwork::new(shape, n_actions, net_conv, device, rng)?;
-        let target = QNetwork::new(shape, n_actions, net_conv, device, rng)?;
+        let online = QNetwork::new(shape, n_actions, &Device::Cpu, rng)?;
+        let target = QNetwork::new(shape, n_actions, &Device::Cpu, rng)?;
         target.copy_from(&online)?;
-        let backend = if conv == ConvImpl::Fused {
+        let backend = if kind == LearnerKind::Fused {
             let p = online.host_params()?;
             let mut layout = NetLayout::new(shape, n_actions)?;
             if cfg.precision == crate::Precision::Bf16 && crate::fused::amx::available() {
@@ -141,7 +162,7 @@ impl Learner {
         };
         Ok(Self {
             backend,
-            conv,
+            kind,
             gamma: cfg.gamma as f32,
             huber_delta: cfg.huber_delta,
             max_grad_norm: cfg.max_grad_norm,
@@ -149,9 +170,9 @@ impl Learner {
         })
     }
 
-    /// The implementation in use.
-    pub fn conv_impl(&self) -> ConvImpl {
-        self.conv
+    /// The learner in use.
+    pub fn kind(&self) -> LearnerKind {
+        self.kind
     }
 
     /// The name benchmarks report: the implementation and, for the fused
@@ -159,7 +180,7 @@ impl Learner {
     pub fn backend_name(&self) -> &'static str {
         match &self.backend {
             Backend::Fused(f) if f.layout.prec == Prec::Bf16Amx => "fused-bf16-amx",
-            _ => self.conv.name(),
+            _ => self.kind.name(),
         }
     }
 
@@ -262,7 +283,7 @@ impl Learner {
     pub fn loss(&self, batch: &Batch) -> Result<(Tensor, Tensor, Vec<f32>), AgentError> {
         let Backend::Candle(c) = &self.backend else {
             return Err(AgentError::Config(
-                "loss graph: the fused learner has none (use conv = candle or fast)".into(),
+                "loss graph: the fused learner has none (use agent.learner = \"candle\")".into(),
             ));
         };
         let b = batch.len();

@@ -10,7 +10,6 @@ pub mod config;
 pub mod conv;
 mod cpu;
 pub mod explore;
-pub mod fastconv;
 pub mod fused;
 pub mod io;
 pub mod learner;
@@ -19,11 +18,10 @@ pub mod replay;
 pub mod simd;
 
 pub use agent::{Agent, Policy};
-pub use config::{AgentConfig, ConvChoice, ExplorationConfig, Precision, TargetUpdate};
-pub use conv::ConvImpl;
+pub use config::{AgentConfig, ExplorationConfig, LearnerChoice, Precision, TargetUpdate};
 pub use explore::{Choice, Exploration, QSource};
 pub use io::AgentError;
-pub use learner::{Learner, Net, UpdateStats};
+pub use learner::{Learner, LearnerKind, Net, UpdateStats};
 pub use qnet::{ObsShape, QNetwork};
 pub use replay::{Batch, ReplayBuffer};
 

@@ -4,7 +4,7 @@
 //! two streams `flat -> 512 -> 1` (value) and `flat -> 512 -> |A|`
 //! (advantage), combined as `Q = V + A - mean(A)`.
 
-use crate::conv::{conv2d, ConvImpl};
+use crate::conv::conv2d;
 use crate::AgentError;
 use candle_core::{Device, Result, Tensor, Var};
 use rand::Rng;
@@ -166,12 +166,12 @@ pub fn dueling_combine(v: &Tensor, a: &Tensor) -> Result<Tensor> {
     a.broadcast_sub(&mean)?.broadcast_add(v)
 }
 
-/// The online or target network: its parameters and the convolution it uses.
+/// The online or target network of the candle learner (the reference); it
+/// also draws every learner's initial weights.
 pub struct QNetwork {
     vars: Vec<Var>,
     shape: ObsShape,
     n_actions: usize,
-    conv: ConvImpl,
 }
 
 impl QNetwork {
@@ -181,7 +181,6 @@ impl QNetwork {
     pub fn new(
         shape: ObsShape,
         n_actions: usize,
-        conv: ConvImpl,
         device: &Device,
         rng: &mut ChaCha8Rng,
     ) -> std::result::Result<Self, AgentError> {
@@ -211,7 +210,6 @@ impl QNetwork {
             vars,
             shape,
             n_actions,
-            conv,
         })
     }
 
@@ -225,9 +223,6 @@ impl QNetwork {
     pub fn n_actions(&self) -> usize {
         self.n_actions
     }
-    pub fn conv_impl(&self) -> ConvImpl {
-        self.conv
-    }
     pub fn device(&self) -> &Device {
         self.vars[0].device()
     }
@@ -237,7 +232,7 @@ impl QNetwork {
         let p = &self.vars;
         let mut h = x.clone();
         for (i, (_, _, s)) in CONV_LAYERS.iter().enumerate() {
-            h = conv2d(self.conv, &h, &p[2 * i], &p[2 * i + 1], *s, i > 0)?.relu()?;
+            h = conv2d(&h, &p[2 * i], &p[2 * i + 1], *s)?.relu()?;
         }
         let flat = h.flatten_from(1)?;
         let lin = |x: &Tensor, w: &Var, b: &Var| x.matmul(&w.t()?)?.broadcast_add(b);

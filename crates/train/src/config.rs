@@ -287,6 +287,47 @@ mod tests {
     }
 
     #[test]
+    fn the_learner_key_reads_its_old_name_and_refuses_the_retired_fast() {
+        use skyfollow_agent::LearnerChoice;
+        let load = |t: &str| RunConfig::from_toml(t, "x.toml").map(|c| c.agent.learner);
+        // Older run directories' config.toml say `conv`.
+        assert_eq!(
+            load("[agent]\nconv = \"auto\"\n").unwrap(),
+            LearnerChoice::Auto
+        );
+        assert_eq!(
+            load("[agent]\nconv = \"candle\"\n").unwrap(),
+            LearnerChoice::Candle
+        );
+        assert_eq!(
+            load("[agent]\nlearner = \"fused\"\n").unwrap(),
+            LearnerChoice::Fused
+        );
+        for key in ["conv", "learner"] {
+            let e = format!(
+                "{:#}",
+                load(&format!("[agent]\n{key} = \"fast\"\n")).unwrap_err()
+            );
+            assert!(
+                e.contains("agent.learner")
+                    && e.contains("\"fast\"")
+                    && e.contains("retired")
+                    && e.contains("auto, candle, fused"),
+                "{e}"
+            );
+        }
+        let e = format!("{:#}", load("[agent]\nlearner = \"gpu\"\n").unwrap_err());
+        assert!(
+            e.contains("agent.learner = \"gpu\"") && e.contains("auto, candle, fused"),
+            "{e}"
+        );
+        // The resolved config names the key by its new name.
+        assert!(RunConfig::default()
+            .to_toml()
+            .contains("learner = \"auto\""));
+    }
+
+    #[test]
     fn unknown_key_is_named() {
         let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml")
             .unwrap_err()

@@ -11,8 +11,8 @@
 //! - [`net`]: the dueling network's forward and backward;
 //! - [`update`]: the learner (double-DQN targets, loss, Adam, target updates).
 //!
-//! candle's [`crate::QNetwork`] stays the reference (and the CUDA path); the
-//! tests hold this one to it.
+//! candle's [`crate::QNetwork`] stays the reference; the tests hold this one
+//! to it.
 
 #[cfg(target_arch = "x86_64")]
 pub mod amx;

@@ -1,7 +1,7 @@
 //! The fused CPU learner against candle's graph (the reference).
 
 use super::learner::{batch_for, learner_for};
-use crate::conv::ConvImpl;
+use crate::learner::LearnerKind;
 use crate::qnet::ObsShape;
 use crate::replay::Batch;
 use crate::{AgentConfig, Learner, Net};
@@ -65,8 +65,8 @@ fn candle_grads(l: &Learner, b: &Batch) -> (f32, Vec<f32>, Vec<f32>, Vec<Vec<f32
 /// fused learner agree with candle's to 1e-4 on a fixed batch.
 fn check_gradients(shape: ObsShape, n_actions: usize, b: usize, seed: u64) {
     let cfg = EXACT.clone();
-    let c = learner_for(&cfg, shape, n_actions, ConvImpl::Candle, seed);
-    let mut f = learner_for(&cfg, shape, n_actions, ConvImpl::Fused, seed);
+    let c = learner_for(&cfg, shape, n_actions, LearnerKind::Candle, seed);
+    let mut f = learner_for(&cfg, shape, n_actions, LearnerKind::Fused, seed);
     assert_eq!(
         c.params(Net::Online).unwrap(),
         f.params(Net::Online).unwrap(),
@@ -141,8 +141,8 @@ fn fused_updates_track_candle_updates() {
         learning_rate: 1e-3,
         ..EXACT.clone()
     };
-    let mut c = learner_for(&cfg, shape, 4, ConvImpl::Candle, 9);
-    let mut f = learner_for(&cfg, shape, 4, ConvImpl::Fused, 9);
+    let mut c = learner_for(&cfg, shape, 4, LearnerKind::Candle, 9);
+    let mut f = learner_for(&cfg, shape, 4, LearnerKind::Fused, 9);
     let b = batch_for(shape, 4, 6, &mut ChaCha8Rng::seed_from_u64(10), 3, 4);
     for step in 0..3 {
         let sc = c.update(&b).unwrap();
@@ -200,7 +200,7 @@ fn fused_update_is_deterministic_on_one_thread_or_two() {
                 .build()
                 .unwrap();
             pool.install(|| {
-                let mut l = learner_for(&cfg, shape, 4, ConvImpl::Fused, 4);
+                let mut l = learner_for(&cfg, shape, 4, LearnerKind::Fused, 4);
                 let stats: Vec<_> = (0..3).map(|_| l.update(&b).unwrap()).collect();
                 (stats, l.params(Net::Online).unwrap())
             })
@@ -228,7 +228,7 @@ fn fused_loss_falls_on_a_fixed_batch() {
         learning_rate: 1e-3,
         ..AgentConfig::default()
     };
-    let mut l = learner_for(&cfg, shape, 4, ConvImpl::Fused, 7);
+    let mut l = learner_for(&cfg, shape, 4, LearnerKind::Fused, 7);
     let b = batch_for(shape, 4, 8, &mut ChaCha8Rng::seed_from_u64(8), 3, 5);
     assert_loss_halves(&mut l, &b, 50, "f32");
 }
@@ -256,8 +256,8 @@ fn bf16_against_f32(
         precision: crate::Precision::Bf16,
         ..cfg.clone()
     };
-    let mut a = learner_for(cfg, shape, 8, ConvImpl::Fused, seed);
-    let mut b = learner_for(&bf_cfg, shape, 8, ConvImpl::Fused, seed);
+    let mut a = learner_for(cfg, shape, 8, LearnerKind::Fused, seed);
+    let mut b = learner_for(&bf_cfg, shape, 8, LearnerKind::Fused, seed);
     assert_eq!(b.backend_name(), "fused-bf16-amx");
     let batch = batch_for(
         shape,

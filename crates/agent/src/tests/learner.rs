@@ -1,6 +1,5 @@
 use super::SMALL;
-use crate::conv::ConvImpl;
-use crate::learner::{double_dqn_targets, host, huber, Learner};
+use crate::learner::{double_dqn_targets, host, huber, Learner, LearnerKind};
 use crate::qnet::dueling_combine;
 use crate::qnet::ObsShape;
 use crate::replay::Batch;
@@ -68,8 +67,8 @@ pub(crate) fn batch_for(
     }
 }
 
-fn learner(cfg: &AgentConfig, conv: ConvImpl, seed: u64) -> Learner {
-    learner_for(cfg, SMALL, 4, conv, seed)
+fn learner(cfg: &AgentConfig, kind: LearnerKind, seed: u64) -> Learner {
+    learner_for(cfg, SMALL, 4, kind, seed)
 }
 
 /// A learner for `shape` and `n_actions` on the CPU, initialised from `seed`.
@@ -77,15 +76,14 @@ pub(crate) fn learner_for(
     cfg: &AgentConfig,
     shape: ObsShape,
     n_actions: usize,
-    conv: ConvImpl,
+    kind: LearnerKind,
     seed: u64,
 ) -> Learner {
     Learner::new(
         cfg,
         shape,
         n_actions,
-        conv,
-        &Device::Cpu,
+        kind,
         &mut ChaCha8Rng::seed_from_u64(seed),
     )
     .unwrap()
@@ -97,7 +95,7 @@ fn loss_on_a_fixed_batch_falls_over_50_updates() {
         learning_rate: 1e-3,
         ..AgentConfig::default()
     };
-    let mut l = learner(&cfg, ConvImpl::Fast, 7);
+    let mut l = learner(&cfg, LearnerKind::Candle, 7);
     let b = batch(8, &mut ChaCha8Rng::seed_from_u64(8), 3, 5);
     let first = l.update(&b).unwrap();
     let mut last = first.clone();
@@ -117,7 +115,7 @@ fn loss_on_a_fixed_batch_falls_over_50_updates() {
 #[test]
 fn update_reports_td_errors_against_the_double_dqn_target() {
     let cfg = AgentConfig::default();
-    let mut l = learner(&cfg, ConvImpl::Candle, 3);
+    let mut l = learner(&cfg, LearnerKind::Candle, 3);
     let b = batch(4, &mut ChaCha8Rng::seed_from_u64(4), 2, 3);
     let dev = Device::Cpu;
     let x = |d: &[f32]| {
@@ -150,53 +148,13 @@ fn update_reports_td_errors_against_the_double_dqn_target() {
 }
 
 #[test]
-fn fast_and_candle_learners_agree_on_loss_and_gradients() {
-    let cfg = AgentConfig::default();
-    let a = learner(&cfg, ConvImpl::Candle, 11);
-    let f = learner(&cfg, ConvImpl::Fast, 11);
-    let b = batch(4, &mut ChaCha8Rng::seed_from_u64(12), 3, 4);
-    let (la, _, _) = a.loss(&b).unwrap();
-    let (lf, _, _) = f.loss(&b).unwrap();
-    let (la_v, lf_v) = (
-        la.to_scalar::<f32>().unwrap(),
-        lf.to_scalar::<f32>().unwrap(),
-    );
-    assert!(
-        (la_v - lf_v).abs() <= 1e-4 * la_v.abs().max(1e-3),
-        "loss {la_v} vs {lf_v}"
-    );
-    let (ga, gf) = (la.backward().unwrap(), lf.backward().unwrap());
-    let (ca, cf) = (a.candle().unwrap(), f.candle().unwrap());
-    for (i, (va, vf)) in ca.online.vars().iter().zip(cf.online.vars()).enumerate() {
-        let x = ga
-            .get(va)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
-        let y = gf
-            .get(vf)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
-        let scale = x.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-12);
-        for (p, q) in x.iter().zip(&y) {
-            assert!((p - q).abs() <= 1e-4 * scale, "param {i}: grad {p} vs {q}");
-        }
-    }
-}
-
-#[test]
 fn soft_and_hard_target_updates() {
     let cfg = AgentConfig {
         target_update: TargetUpdate::Soft { tau: 0.5 },
         ..AgentConfig::default()
     };
-    for conv in [ConvImpl::Fast, ConvImpl::Fused] {
-        let mut l = learner(&cfg, conv, 1);
+    for kind in [LearnerKind::Candle, LearnerKind::Fused] {
+        let mut l = learner(&cfg, kind, 1);
         let last = |l: &Learner, n: Net| l.params(n).unwrap()[13].clone();
         let before = last(&l, Net::Target);
         l.update(&batch(2, &mut ChaCha8Rng::seed_from_u64(2), 2, 2))
@@ -208,6 +166,6 @@ fn soft_and_hard_target_updates() {
         }
         assert_ne!(after, online);
         l.sync_target().unwrap();
-        assert_eq!(last(&l, Net::Target), online, "{conv:?}");
+        assert_eq!(last(&l, Net::Target), online, "{kind:?}");
     }
 }

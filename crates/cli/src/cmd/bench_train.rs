@@ -24,9 +24,10 @@ pub struct TrainArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Implementation: auto (fused on CPU), candle, fast or fused.
-    #[arg(long, default_value = "auto", value_parser = parse_conv)]
-    conv: skyfollow_agent::ConvChoice,
+    /// Learner: auto (fused), candle (the reference) or fused. `--conv` is
+    /// the old name.
+    #[arg(long, alias = "conv", default_value = "auto", value_parser = parse_learner)]
+    learner: skyfollow_agent::LearnerChoice,
     /// Arithmetic of the fused learner's products: f32 or bf16 (AMX).
     #[arg(long, default_value = "bf16", value_parser = parse_precision)]
     precision: skyfollow_agent::Precision,
@@ -35,9 +36,9 @@ pub struct TrainArgs {
     json: bool,
 }
 
-fn parse_conv(s: &str) -> Result<skyfollow_agent::ConvChoice, String> {
+fn parse_learner(s: &str) -> Result<skyfollow_agent::LearnerChoice, String> {
     serde_json::from_value(serde_json::Value::String(s.to_string()))
-        .map_err(|_| format!("{s:?}: expected auto, candle, fast or fused"))
+        .map_err(|_| format!("{s:?}: expected auto, candle or fused"))
 }
 
 fn parse_precision(s: &str) -> Result<skyfollow_agent::Precision, String> {
@@ -54,7 +55,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         width: a.width,
         steps: a.steps,
         threads: a.threads,
-        conv: a.conv,
+        learner: a.learner,
         precision: a.precision,
         ..Default::default()
     };
@@ -63,7 +64,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "{} ({} conv, {} threads): {:.1} updates/s ({:.1} ms/update), act {:.0} us, replay {} B/transition",
+            "{} ({} learner, {} threads): {:.1} updates/s ({:.1} ms/update), act {:.0} us, replay {} B/transition",
             r.framework, r.conv, r.threads, r.updates_per_sec, r.ms_per_update, r.act_latency_us, r.replay_bytes_per_transition
         );
     }
