@@ -103,23 +103,65 @@ pub fn conv_out(size: usize, kernel: usize, stride: usize) -> usize {
     (size - kernel) / stride + 1
 }
 
-/// Names of the parameters, in the order of [`QNetwork::vars`].
-pub const PARAM_NAMES: [&str; 14] = [
-    "conv1.weight",
-    "conv1.bias",
-    "conv2.weight",
-    "conv2.bias",
-    "conv3.weight",
-    "conv3.bias",
-    "value1.weight",
-    "value1.bias",
-    "value2.weight",
-    "value2.bias",
-    "adv1.weight",
-    "adv1.bias",
-    "adv2.weight",
-    "adv2.bias",
-];
+/// Declares [`Param`], [`Param::ALL`] and [`PARAM_NAMES`] from one list, so
+/// that the three cannot disagree on the order.
+macro_rules! params {
+    ($($param:ident = $name:literal,)*) => {
+        /// The network's parameters by name. The discriminant is the
+        /// parameter's index in every per-parameter list ([`PARAM_NAMES`],
+        /// [`QNetwork::vars`], `Learner::params`, checkpoints), so that code
+        /// says which tensor it means rather than `p[6]`.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum Param {
+            $($param,)*
+        }
+
+        impl Param {
+            /// Every parameter, in index order.
+            pub const ALL: [Param; 14] = [$(Param::$param,)*];
+        }
+
+        /// Names of the parameters (in files), in [`Param`] order (that of
+        /// [`QNetwork::vars`]).
+        pub const PARAM_NAMES: [&str; 14] = [$($name,)*];
+    };
+}
+
+params! {
+    Conv1Weight = "conv1.weight",
+    Conv1Bias = "conv1.bias",
+    Conv2Weight = "conv2.weight",
+    Conv2Bias = "conv2.bias",
+    Conv3Weight = "conv3.weight",
+    Conv3Bias = "conv3.bias",
+    Value1Weight = "value1.weight",
+    Value1Bias = "value1.bias",
+    Value2Weight = "value2.weight",
+    Value2Bias = "value2.bias",
+    Adv1Weight = "adv1.weight",
+    Adv1Bias = "adv1.bias",
+    Adv2Weight = "adv2.weight",
+    Adv2Bias = "adv2.bias",
+}
+
+impl Param {
+    /// `(weight, bias)` of each convolution of [`CONV_LAYERS`].
+    pub const CONVS: [(Param, Param); 3] = [
+        (Param::Conv1Weight, Param::Conv1Bias),
+        (Param::Conv2Weight, Param::Conv2Bias),
+        (Param::Conv3Weight, Param::Conv3Bias),
+    ];
+
+    /// The index in per-parameter lists.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The name in files (`conv1.weight`, ...).
+    pub const fn name(self) -> &'static str {
+        PARAM_NAMES[self as usize]
+    }
+}
 
 /// The parameters' shapes (PyTorch layout: conv `[O, C, KH, KW]`, linear `[out, in]`).
 pub fn param_shapes(shape: ObsShape, n_actions: usize) -> Result<Vec<Vec<usize>>> {
@@ -227,17 +269,27 @@ impl QNetwork {
         self.vars[0].device()
     }
 
+    /// One parameter.
+    pub fn var(&self, p: Param) -> &Var {
+        &self.vars[p.index()]
+    }
+
     /// Value `[B, 1]` and advantage `[B, |A|]` streams for `x: [B, k, H, W]`.
     pub fn streams(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
-        let p = &self.vars;
+        use Param::*;
+        let p = |q| self.var(q);
         let mut h = x.clone();
-        for (i, (_, _, s)) in CONV_LAYERS.iter().enumerate() {
-            h = conv2d(&h, &p[2 * i], &p[2 * i + 1], *s)?.relu()?;
+        for ((w, b), (_, _, s)) in Param::CONVS.into_iter().zip(CONV_LAYERS) {
+            h = conv2d(&h, p(w), p(b), s)?.relu()?;
         }
         let flat = h.flatten_from(1)?;
-        let lin = |x: &Tensor, w: &Var, b: &Var| x.matmul(&w.t()?)?.broadcast_add(b);
-        let v = lin(&lin(&flat, &p[6], &p[7])?.relu()?, &p[8], &p[9])?;
-        let a = lin(&lin(&flat, &p[10], &p[11])?.relu()?, &p[12], &p[13])?;
+        // Both streams: hidden layer, ReLU, output layer.
+        let stream = |w1, b1, w2, b2| {
+            let lin = |x: &Tensor, w, b| x.matmul(&p(w).t()?)?.broadcast_add(p(b));
+            lin(&lin(&flat, w1, b1)?.relu()?, w2, b2)
+        };
+        let v = stream(Value1Weight, Value1Bias, Value2Weight, Value2Bias)?;
+        let a = stream(Adv1Weight, Adv1Bias, Adv2Weight, Adv2Bias)?;
         Ok((v, a))
     }
 

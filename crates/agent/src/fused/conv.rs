@@ -29,8 +29,8 @@ impl Geom {
             o,
             k,
             s,
-            oh: (h - k) / s + 1,
-            ow: (w - k) / s + 1,
+            oh: crate::qnet::conv_out(h, k, s),
+            ow: crate::qnet::conv_out(w, k, s),
         }
     }
     /// Output positions per image.

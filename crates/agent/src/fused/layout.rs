@@ -7,11 +7,29 @@
 
 use crate::fused::conv::Geom;
 use crate::fused::gemm::Prec;
-use crate::qnet::{param_shapes, trunk_dims, ObsShape, CONV_LAYERS, HIDDEN, PARAM_NAMES};
+use crate::qnet::{param_shapes, trunk_dims, ObsShape, Param, CONV_LAYERS, HIDDEN, PARAM_NAMES};
 use crate::AgentError;
 
-/// [`PARAM_NAMES`] indices in flat-buffer order.
-const FLAT_ORDER: [usize; 14] = [0, 1, 2, 3, 4, 5, 6, 10, 7, 11, 8, 9, 12, 13];
+/// The parameters in flat-buffer order.
+const FLAT_ORDER: [Param; 14] = {
+    use Param::*;
+    [
+        Conv1Weight,
+        Conv1Bias,
+        Conv2Weight,
+        Conv2Bias,
+        Conv3Weight,
+        Conv3Bias,
+        Value1Weight,
+        Adv1Weight,
+        Value1Bias,
+        Adv1Bias,
+        Value2Weight,
+        Value2Bias,
+        Adv2Weight,
+        Adv2Bias,
+    ]
+};
 
 /// The network's dimensions and the offset of every parameter.
 #[derive(Clone, Debug)]
@@ -39,9 +57,9 @@ impl NetLayout {
         let (flat, _) = trunk_dims(shape).map_err(|e| AgentError::Config(e.to_string()))?;
         let mut segments = vec![(0, 0); PARAM_NAMES.len()];
         let mut off = 0;
-        for i in FLAT_ORDER {
-            let n: usize = shapes[i].iter().product();
-            segments[i] = (off, n);
+        for p in FLAT_ORDER {
+            let n: usize = shapes[p.index()].iter().product();
+            segments[p.index()] = (off, n);
             off += n;
         }
         let (mut c, mut h, mut w) = (shape.frames, shape.height, shape.width);
@@ -62,45 +80,54 @@ impl NetLayout {
         })
     }
 
-    /// The range of parameter `i` ([`PARAM_NAMES`] order).
-    pub fn range(&self, i: usize) -> std::ops::Range<usize> {
-        let (o, n) = self.segments[i];
+    /// Where parameter `p` lies in the flat buffer.
+    pub fn range(&self, p: Param) -> std::ops::Range<usize> {
+        let (o, n) = self.segments[p.index()];
         o..o + n
     }
 
-    /// Both streams' hidden weights `[2 * HIDDEN, flat]`.
+    /// Both streams' hidden weights `[2 * HIDDEN, flat]` (`value1.weight`
+    /// then `adv1.weight`).
     pub fn hidden_w(&self) -> std::ops::Range<usize> {
-        let o = self.segments[6].0;
+        let o = self.range(Param::Value1Weight).start;
         o..o + 2 * HIDDEN * self.flat
     }
 
-    /// Both streams' hidden biases `[2 * HIDDEN]`.
+    /// Both streams' hidden biases `[2 * HIDDEN]` (`value1.bias` then `adv1.bias`).
     pub fn hidden_b(&self) -> std::ops::Range<usize> {
-        let o = self.segments[7].0;
+        let o = self.range(Param::Value1Bias).start;
         o..o + 2 * HIDDEN
     }
 
     /// Copies per-parameter vectors ([`PARAM_NAMES`] order) into a flat buffer.
     pub fn pack(&self, params: &[Vec<f32>], flat: &mut [f32]) -> Result<(), AgentError> {
-        for (i, p) in params.iter().enumerate() {
-            let r = self.range(i);
-            if p.len() != r.len() {
+        if params.len() != Param::ALL.len() {
+            return Err(AgentError::Format(format!(
+                "{} tensors, expected {}",
+                params.len(),
+                Param::ALL.len()
+            )));
+        }
+        for (p, v) in Param::ALL.into_iter().zip(params) {
+            let r = self.range(p);
+            if v.len() != r.len() {
                 return Err(AgentError::Format(format!(
                     "tensor {:?} has {} values, expected {}",
-                    PARAM_NAMES[i],
-                    p.len(),
+                    p.name(),
+                    v.len(),
                     r.len()
                 )));
             }
-            flat[r].copy_from_slice(p);
+            flat[r].copy_from_slice(v);
         }
         Ok(())
     }
 
     /// The per-parameter vectors ([`PARAM_NAMES`] order) of a flat buffer.
     pub fn unpack(&self, flat: &[f32]) -> Vec<Vec<f32>> {
-        (0..PARAM_NAMES.len())
-            .map(|i| flat[self.range(i)].to_vec())
+        Param::ALL
+            .into_iter()
+            .map(|p| flat[self.range(p)].to_vec())
             .collect()
     }
 }

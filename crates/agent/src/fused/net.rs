@@ -9,7 +9,7 @@ use crate::fused::amx::{PackedA, PackedB};
 use crate::fused::conv::{bias_relu, col2im, im2col, ColIndex, Geom, Strides};
 use crate::fused::gemm::{gemm1, gemm2, gemm_ksplit, half, Mat, MatMut, Prec, Split};
 use crate::fused::layout::NetLayout;
-use crate::qnet::HIDDEN;
+use crate::qnet::{Param, HIDDEN};
 
 /// A raw pointer that two threads may share to write disjoint parts of one buffer.
 #[derive(Clone, Copy)]
@@ -225,8 +225,8 @@ pub fn conv1_forward(
         .iter_mut()
         .map(|a| Shared::new(grow(&mut a.a[0], g.o * bp)))
         .collect();
-    let wr = l.range(0);
-    let br = l.range(1);
+    let wr = l.range(Param::Conv1Weight);
+    let br = l.range(Param::Conv1Bias);
     if l.prec == Prec::Bf16Amx {
         let sets: Vec<_> = params
             .iter()
@@ -288,8 +288,9 @@ pub fn forward_rest(
         let (prev, rest) = acts.a.split_at_mut(li);
         let x = &prev[li - 1][..];
         let z = Shared::new(grow(&mut rest[0], g.o * bp));
-        let w = &params[l.range(2 * li)];
-        let bias = &params[l.range(2 * li + 1)];
+        let (pw, pb) = Param::CONVS[li];
+        let w = &params[l.range(pw)];
+        let bias = &params[l.range(pb)];
         if l.prec == Prec::Bf16Amx {
             let st = Strides::cnhw(&g, b);
             par_images(b, scratch, |_, b0, nb, s| {
@@ -419,8 +420,14 @@ fn sum(x: &[f32]) -> f32 {
 fn head(l: &NetLayout, params: &[f32], b: usize, acts: &mut Acts) {
     let n = l.n_actions;
     let h2 = 2 * HIDDEN;
-    let (wv, bv) = (&params[l.range(8)], params[l.range(9)][0]);
-    let (wa, ba) = (&params[l.range(12)], &params[l.range(13)]);
+    let (wv, bv) = (
+        &params[l.range(Param::Value2Weight)],
+        params[l.range(Param::Value2Bias)][0],
+    );
+    let (wa, ba) = (
+        &params[l.range(Param::Adv2Weight)],
+        &params[l.range(Param::Adv2Bias)],
+    );
     let v = grow(&mut acts.v, b);
     let adv = grow(&mut acts.adv, b * n);
     let q = grow(&mut acts.q, b * n);
@@ -478,12 +485,13 @@ pub fn backward(
     let h2 = 2 * HIDDEN;
     // Dueling head: dV = sum_j dQ, dA = dQ - mean_j dQ.
     let dh = grow(&mut gb.dh, b * h2);
-    let (wv, wa) = (&params[l.range(8)], &params[l.range(12)]);
-    let (r8, r9, r12, r13) = (l.range(8), l.range(9), l.range(12), l.range(13));
-    grad[r8.clone()].fill(0.0);
-    grad[r9.clone()].fill(0.0);
-    grad[r12.clone()].fill(0.0);
-    grad[r13.clone()].fill(0.0);
+    let (rvw, rvb) = (l.range(Param::Value2Weight), l.range(Param::Value2Bias));
+    let (raw, rab) = (l.range(Param::Adv2Weight), l.range(Param::Adv2Bias));
+    let (wv, wa) = (&params[rvw.clone()], &params[raw.clone()]);
+    grad[rvw.clone()].fill(0.0);
+    grad[rvb.clone()].fill(0.0);
+    grad[raw.clone()].fill(0.0);
+    grad[rab.clone()].fill(0.0);
     for bi in 0..b {
         let dqr = &dq[bi * n..(bi + 1) * n];
         let dv: f32 = dqr.iter().sum();
@@ -495,10 +503,10 @@ pub fn backward(
         for ((d, w), hh) in dhv.iter_mut().zip(wv).zip(hv) {
             *d = if *hh > 0.0 { dv * w } else { 0.0 };
         }
-        for (g, hh) in grad[r8.clone()].iter_mut().zip(hv) {
+        for (g, hh) in grad[rvw.clone()].iter_mut().zip(hv) {
             *g += dv * hh;
         }
-        grad[r9.start] += dv;
+        grad[rvb.start] += dv;
         dha.fill(0.0);
         for j in 0..n {
             let da = dqr[j] - mean;
@@ -506,11 +514,11 @@ pub fn backward(
             for (d, w) in dha.iter_mut().zip(wr) {
                 *d += da * w;
             }
-            let gw = &mut grad[r12.start + j * HIDDEN..r12.start + (j + 1) * HIDDEN];
+            let gw = &mut grad[raw.start + j * HIDDEN..raw.start + (j + 1) * HIDDEN];
             for (g, hh) in gw.iter_mut().zip(ha) {
                 *g += da * hh;
             }
-            grad[r13.start + j] += da;
+            grad[rab.start + j] += da;
         }
         for (d, hh) in dha.iter_mut().zip(ha) {
             if *hh <= 0.0 {
@@ -578,8 +586,11 @@ pub fn backward(
         let (lo, hi) = gb.dz.split_at_mut(li);
         let dz = &hi[0][..g.o * bp];
         let kc = halves(b)[1].0 * p;
-        let (gw, rest) = grad.split_at_mut(l.range(2 * li).end);
-        let gw = &mut gw[l.range(2 * li)];
+        let (pw, pb) = Param::CONVS[li];
+        // The bias follows its weight in the flat buffer.
+        debug_assert_eq!(l.range(pw).end, l.range(pb).start);
+        let (gw, rest) = grad.split_at_mut(l.range(pw).end);
+        let gw = &mut gw[l.range(pw)];
         let tmp = grow(&mut gb.tmp, g.o * ckk);
         if l.prec == Prec::Bf16Amx {
             let st = Strides::cnhw(&g, b);
@@ -612,7 +623,7 @@ pub fn backward(
         let pp = gp.p();
         let dx = Shared::new(grow(&mut lo[li - 1], gp.o * b * pp));
         let dcols = Shared::new(grow(&mut gb.dcols, ckk * bp));
-        let w = &params[l.range(2 * li)];
+        let w = &params[l.range(pw)];
         let aprev = &acts.a[li - 1];
         let run = |b0: usize, nb: usize| {
             if nb == 0 {
@@ -655,7 +666,7 @@ pub fn backward(
     let oc = g.o * ckk;
     if l.prec == Prec::Bf16Amx {
         let tmp = grow(&mut gb.tmp, oc);
-        let gw = &mut grad[l.range(0)];
+        let gw = &mut grad[l.range(Param::Conv1Weight)];
         conv_weight_grad_bf16(&g, x, Strides::nchw(&g), b, dz1, gw, tmp, &mut gb.scratch);
     } else {
         let [c0, c1] = &mut gb.scratch;
@@ -687,12 +698,12 @@ pub fn backward(
         };
         let [(b0, n0), (b1, n1)] = halves(b);
         rayon::join(|| run(b0, n0, c0, q0), || run(b1, n1, c1, q1));
-        let gw = &mut grad[l.range(0)];
+        let gw = &mut grad[l.range(Param::Conv1Weight)];
         for ((g, a), c) in gw.iter_mut().zip(&gb.part[0][..oc]).zip(&gb.part[1][..oc]) {
             *g = a + c;
         }
     }
-    for (o, gbv) in grad[l.range(1)].iter_mut().enumerate() {
+    for (o, gbv) in grad[l.range(Param::Conv1Bias)].iter_mut().enumerate() {
         *gbv = sum(&dz1[o * bp..(o + 1) * bp]);
     }
 }

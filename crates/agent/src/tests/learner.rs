@@ -1,7 +1,6 @@
 use super::SMALL;
 use crate::learner::{double_dqn_targets, host, huber, Learner, LearnerKind};
-use crate::qnet::dueling_combine;
-use crate::qnet::ObsShape;
+use crate::qnet::{dueling_combine, ObsShape, Param};
 use crate::replay::Batch;
 use crate::{AgentConfig, Net, TargetUpdate};
 use candle_core::{Device, Tensor};
@@ -155,7 +154,7 @@ fn soft_and_hard_target_updates() {
     };
     for kind in [LearnerKind::Candle, LearnerKind::Fused] {
         let mut l = learner(&cfg, kind, 1);
-        let last = |l: &Learner, n: Net| l.params(n).unwrap()[13].clone();
+        let last = |l: &Learner, n: Net| l.params(n).unwrap()[Param::Adv2Bias.index()].clone();
         let before = last(&l, Net::Target);
         l.update(&batch(2, &mut ChaCha8Rng::seed_from_u64(2), 2, 2))
             .unwrap();
