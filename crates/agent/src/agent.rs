@@ -215,7 +215,7 @@ impl Agent {
             return Ok(None);
         }
         let mut stats = None;
-        if step % self.cfg.train_frequency == 0 {
+        if step.is_multiple_of(self.cfg.train_frequency) {
             self.replay
                 .sample_into(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch)?;
             let s = self.learner.update(&self.batch)?;
@@ -223,7 +223,7 @@ impl Agent {
             stats = Some(s);
         }
         if let TargetUpdate::Hard { every } = self.cfg.target_update {
-            if step % every == 0 {
+            if step.is_multiple_of(every) {
                 self.learner.sync_target()?;
             }
         }

@@ -203,6 +203,8 @@ impl Default for ExplorationConfig {
 
 impl AgentConfig {
     /// Checks ranges, naming the bad value and what was expected.
+    // `!(x > 0.0)` on purpose: NaN fails it, as it must.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), crate::AgentError> {
         let bad = |name: &str, value: String, expected: &str| {
             Err(crate::AgentError::Config(format!(
@@ -300,6 +302,8 @@ impl AgentConfig {
 
 impl ExplorationConfig {
     /// Checks the strategy name and the parameters it uses.
+    // `!(x > 0.0)` on purpose: NaN fails it, as it must.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), crate::AgentError> {
         let bad = |name: &str, value: String, expected: &str| {
             Err(crate::AgentError::Config(format!(

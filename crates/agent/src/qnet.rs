@@ -20,6 +20,8 @@ pub struct ObsShape {
 
 impl ObsShape {
     /// Values in one observation (`frames * height * width`).
+    // A shape, not a container: there is no empty one to ask about.
+    #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
         self.frames * self.height * self.width
     }

@@ -42,8 +42,13 @@ impl ToyEnv {
         self.stack.copy_within(n.., 0);
         let len = self.stack.len();
         self.stack[len - n..].copy_from_slice(&f);
-        let reward = if action % 2 == 0 { 0.5 } else { -0.25 };
-        (reward, f, self.ep_t == 7 && self.t % 2 == 0, self.ep_t == 9)
+        let reward = if action.is_multiple_of(2) { 0.5 } else { -0.25 };
+        (
+            reward,
+            f,
+            self.ep_t == 7 && self.t.is_multiple_of(2),
+            self.ep_t == 9,
+        )
     }
 }
 

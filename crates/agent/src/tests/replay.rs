@@ -77,7 +77,7 @@ fn sampled_transitions_stay_inside_one_episode() {
         assert_eq!(b.actions[i], (next[2] % 50) as u32 % 3);
         let len = [4u8, 1, 7, 3][ep as usize];
         let last = next[2] % 50 == len;
-        assert_eq!(b.terminated[i], (last && ep % 2 == 0) as u8 as f32);
+        assert_eq!(b.terminated[i], (last && ep.is_multiple_of(2)) as u8 as f32);
         assert_eq!(b.truncated[i], (last && ep % 2 == 1) as u8 as f32);
     }
 }
