@@ -148,3 +148,37 @@ fn train_with_a_16x16_observation_names_the_key_without_a_backtrace() {
         "a backtrace came with the message:\n{err}"
     );
 }
+
+#[test]
+fn a_bad_teacher_or_centre_y_names_the_key_value_and_what_was_expected() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run").display().to_string();
+    for (set, wanted) in [
+        (
+            "train.teacher=\"oracle\"",
+            ["train.teacher", "oracle", "servo"],
+        ),
+        (
+            "train.teacher_probability=1.5",
+            ["train.teacher_probability", "1.5", "fraction"],
+        ),
+        (
+            "task.reward.centre_y=2.0",
+            ["task.reward.centre_y", "2", "0 (top) to 1"],
+        ),
+    ] {
+        fails_fast_naming(
+            &[
+                "train",
+                "--world",
+                "tiny",
+                "--set",
+                set,
+                "--run-dir",
+                &run_dir,
+            ],
+            &[],
+            &wanted,
+        );
+    }
+}

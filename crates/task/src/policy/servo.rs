@@ -35,16 +35,19 @@ pub struct ServoConfig {
     /// Depth (m) ahead under which it creeps and turns away.
     pub obstacle_distance: f32,
     /// Fly above the person's head and let them walk under the drone: hold
-    /// `ceiling_clearance` below the ceiling, hover when near them, turn
+    /// the height `ceiling_depth` sets, hover when near them, turn
     /// round after they pass (see [`ServoPolicy`]). Needs a table that can
     /// climb in place (the 17-action table; without one it is the plain
     /// servo) and a ceiling in reach of the camera's top row.
     pub pass_under: bool,
-    /// `pass_under`: metres between the drone and the ceiling it holds, read
-    /// as the depth at the top row of the image (45 degrees up at the default
-    /// 90-degree field of view, where planar depth is the clearance). At 0.5
-    /// in the 3 m Hallway the drone flies at 2.5 m, above a 1.75 m person.
-    pub ceiling_clearance: f32,
+    /// `pass_under`: the depth (m) the image's top row should read, which
+    /// sets the height it holds under a ceiling. The top row looks about 45
+    /// degrees up at the default 90-degree field of view and the depth is
+    /// the range along the ray, about 1.4x the clearance: 0.85 holds the
+    /// drone about 0.6 m under the ceiling, 2.5 m up in the 3 m Hallway, its
+    /// bottom 0.5 m above a 1.75 m person's head.
+    #[serde(alias = "ceiling_clearance")]
+    pub ceiling_depth: f32,
     /// `pass_under`: box height above which the drone hovers and lets the
     /// person come (seen from above, the box is shorter than at their height).
     pub hover_box_height: f32,
@@ -68,7 +71,7 @@ impl Default for ServoConfig {
             far_box_height: 0.3,
             obstacle_distance: 1.5,
             pass_under: false,
-            ceiling_clearance: 0.5,
+            ceiling_depth: 0.85,
             hover_box_height: 0.3,
             cruise_box_height: 0.2,
             side_clearance: 0.8,
@@ -136,7 +139,7 @@ impl ServoPolicy {
     }
 
     /// Depths (m) the pass-under follower reads from the newest frame: the
-    /// ceiling clearance (median of the top row's centre third) and the
+    /// top row's (median of its centre third; the ceiling, under one) and the
     /// nearest depth in the left and right quarters of the horizon band
     /// (rows 2/5 to 3/5, clear of floor and ceiling).
     fn clearances(&self, obs: &Observation) -> (f32, f32, f32) {
@@ -162,7 +165,7 @@ impl ServoPolicy {
     /// into: when they turn back it hovers, they pass beneath, and it turns
     /// toward the side it last saw them until they are in view again.
     /// Altitude comes first (climb or descend in place toward
-    /// `ceiling_clearance`), then walls beside it, then steering, then speed.
+    /// `ceiling_depth`), then walls beside it, then steering, then speed.
     fn act_pass_under(&mut self, obs: &Observation, info: &StepInfo) -> usize {
         let c = &self.cfg;
         let (ceiling, left, right) = self.clearances(obs);
@@ -171,11 +174,11 @@ impl ServoPolicy {
             vertical,
             yaw_rate: yaw_deg.to_radians(),
         };
-        // Dead band of 0.15 m around the wanted clearance, so it does not
+        // Dead band of 0.15 m around the wanted depth, so it does not
         // climb and sink on alternate steps.
-        let vertical = if ceiling > c.ceiling_clearance + 0.15 {
+        let vertical = if ceiling > c.ceiling_depth + 0.15 {
             -0.5
-        } else if ceiling < c.ceiling_clearance - 0.15 {
+        } else if ceiling < c.ceiling_depth - 0.15 {
             0.5
         } else {
             0.0
