@@ -13,30 +13,33 @@
 # Usage (from the repository root, after `cargo build --release -p skyfollow`
 # and the PyTorch setup of bench/README.md):
 #   bench/side_by_side.sh [ROUNDS] [PYTHON] [THREADS]
+# STEPS (default 100) sets the timed updates of every run: at 20, a run is
+# about a second and one slow second moves a ratio by half.
 set -euo pipefail
 rounds=${1:-5}
 py=${2:-bench/.venv/bin/python}
 threads=${3:-2}
+steps=${STEPS:-100}
 sky=${SKYFOLLOW_BIN:-target/release/skyfollow}
 log=$(mktemp)
 for r in $(seq 1 "$rounds"); do
   echo "round $r (threads $threads, load $(cut -d' ' -f1 /proc/loadavg))" >&2
   if [ $((r % 2)) -eq 1 ]; then
-    t=$("$py" bench/pytorch_d3qn.py --json --threads "$threads" 2>/dev/null | tail -1)
-    s=$("$sky" bench train --json --threads "$threads" | tail -1)
+    t=$("$py" bench/pytorch_d3qn.py --json --steps "$steps" --threads "$threads" 2>/dev/null | tail -1)
+    s=$("$sky" bench train --json --steps "$steps" --threads "$threads" | tail -1)
   else
-    s=$("$sky" bench train --json --threads "$threads" | tail -1)
-    t=$("$py" bench/pytorch_d3qn.py --json --threads "$threads" 2>/dev/null | tail -1)
+    s=$("$sky" bench train --json --steps "$steps" --threads "$threads" | tail -1)
+    t=$("$py" bench/pytorch_d3qn.py --json --steps "$steps" --threads "$threads" 2>/dev/null | tail -1)
   fi
   echo "$t" >&2; echo "$s" >&2
   printf '%s\t%s\n' "$t" "$s" >> "$log"
 done
 echo "sweep: 1 job x 2 threads" >&2
-one=$("$sky" bench train --json --threads 2 | tail -1)
+one=$("$sky" bench train --json --steps "$steps" --threads 2 | tail -1)
 echo "sweep: 2 jobs x 1 thread" >&2
 a=$(mktemp); b=$(mktemp)
-"$sky" bench train --json --threads 1 | tail -1 > "$a" &
-"$sky" bench train --json --threads 1 | tail -1 > "$b"
+"$sky" bench train --json --steps "$steps" --threads 1 | tail -1 > "$a" &
+"$sky" bench train --json --steps "$steps" --threads 1 | tail -1 > "$b"
 wait
 python3 - "$log" "$one" "$(cat "$a")" "$(cat "$b")" <<'PY'
 import json, statistics, sys
