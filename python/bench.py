@@ -11,7 +11,13 @@ actions are uniform random, drawn before timing; autoresets count as steps.
 import argparse
 import json
 import os
+import sys
 import time
+
+# `python python/bench.py` puts python/ first on the path, and its skyfollow/
+# source folder (no compiled module) would shadow the installed package.
+_here = os.path.dirname(os.path.abspath(__file__))
+sys.path = [p for p in sys.path if os.path.abspath(p or os.curdir) != _here]
 
 import gymnasium
 import numpy as np

@@ -286,6 +286,39 @@ mod tests {
         }
     }
 
+    /// `compare`, `plot` and `train --resume` read a run directory's
+    /// config.toml: every committed result must stay readable when keys are
+    /// renamed or retired.
+    #[test]
+    fn every_committed_run_config_loads() {
+        fn walk(dir: &Path, found: &mut Vec<std::path::PathBuf>) {
+            for e in std::fs::read_dir(dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    walk(&p, found);
+                } else if p.file_name().is_some_and(|n| n == "config.toml") {
+                    found.push(p);
+                }
+            }
+        }
+        let mut found = Vec::new();
+        walk(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/results"),
+            &mut found,
+        );
+        assert!(found.len() > 50, "only {} run configs found", found.len());
+        for p in found {
+            RunConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+        }
+    }
+
+    #[test]
+    fn the_retired_pass_over_loads_when_off_and_is_refused_when_on() {
+        assert!(RunConfig::from_toml("[servo]\npass_over = false\n", "x.toml").is_ok());
+        let e = RunConfig::from_toml("[servo]\npass_over = true\n", "x.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("pass_under"), "{e:#}");
+    }
+
     #[test]
     fn the_learner_key_reads_its_old_name_and_refuses_the_retired_fast() {
         use skyfollow_agent::LearnerChoice;

@@ -59,6 +59,25 @@ pub struct ServoConfig {
     /// `pass_under`: horizontal box-centre offset beyond which it turns
     /// toward the person.
     pub yaw_deadband: f32,
+    /// The retired `pass_over` (climb in place when the person is too
+    /// close: follow rate 0.09 in the Hallway), read so that older run
+    /// directories still load; `pass_over = true` is refused.
+    #[doc(hidden)]
+    #[serde(
+        rename = "pass_over",
+        skip_serializing,
+        deserialize_with = "retired_pass_over"
+    )]
+    pub retired_pass_over: (),
+}
+
+fn retired_pass_over<'de, D: serde::Deserializer<'de>>(d: D) -> Result<(), D::Error> {
+    if bool::deserialize(d)? {
+        return Err(serde::de::Error::custom(
+            "`servo.pass_over` was retired: use `servo.pass_under = true` (fly above the person's head)",
+        ));
+    }
+    Ok(())
 }
 
 impl Default for ServoConfig {
@@ -76,6 +95,7 @@ impl Default for ServoConfig {
             cruise_box_height: 0.2,
             side_clearance: 0.8,
             yaw_deadband: 0.06,
+            retired_pass_over: (),
         }
     }
 }
