@@ -7,7 +7,15 @@ use skyfollow_task::{
 };
 
 fn env(world: &str, task: TaskConfig) -> FollowEnv<EmbeddedSim, GroundTruthDetector> {
-    let sim = EmbeddedSim::load(world, SimConfig::default()).unwrap();
+    env_with(world, task, SimConfig::default())
+}
+
+fn env_with(
+    world: &str,
+    task: TaskConfig,
+    sim: SimConfig,
+) -> FollowEnv<EmbeddedSim, GroundTruthDetector> {
+    let sim = EmbeddedSim::load(world, sim).unwrap();
     FollowEnv::new(
         sim,
         GroundTruthDetector::new(GroundTruthConfig::default()).unwrap(),
@@ -256,9 +264,7 @@ fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
         height: 42,
         ..SimConfig::default()
     };
-    let sim = EmbeddedSim::load("hallway", sim_cfg).unwrap();
-    let detector = GroundTruthDetector::new(GroundTruthConfig::default()).unwrap();
-    let mut e = FollowEnv::new(sim, detector, task).unwrap();
+    let mut e = env_with("hallway", task, sim_cfg);
     let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
     let cfg = ServoConfig {
         pass_under: true,

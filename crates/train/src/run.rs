@@ -348,9 +348,9 @@ impl Trainer {
                 self.agent.observe_reset(obs.latest())?;
             }
             for &a in &self.state.episode_actions {
-                if by_teacher {
+                if let Some(t) = teacher.as_mut().filter(|_| by_teacher) {
                     // Its state (the side it last saw the person) follows the replay.
-                    teacher.as_mut().map(|t| t.act(&obs, &info));
+                    t.act(&obs, &info);
                 }
                 let s = self.env.step(a as usize)?;
                 if refill {

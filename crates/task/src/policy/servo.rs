@@ -7,8 +7,10 @@
 //! depth ahead is near, and when the person is lost it turns toward the side
 //! where it last saw them. When the table has backward actions (the 17-action
 //! table), it backs away from a person about to walk into it and holds
-//! still near them, instead of turning away. The wanted command is then
-//! snapped to the nearest action of the table.
+//! still near them, instead of turning away. With `pass_under` (and a table
+//! that can climb in place) it flies above the person's head instead and
+//! lets them walk beneath it. The wanted command is then snapped to the
+//! nearest action of the table.
 
 use super::Policy;
 use crate::env::StepInfo;
