@@ -207,6 +207,19 @@ impl Agent {
             .push_step(action as u32, reward, frame_after, terminated, truncated)
     }
 
+    /// Labels the step just observed with the action a teacher would take in
+    /// its state `s` (its own action when it flew the step). Labelled
+    /// transitions feed the imitation term (`agent.imitation_weight`).
+    pub fn observe_label(&mut self, action: usize) -> Result<(), AgentError> {
+        if action >= self.n_actions {
+            return Err(AgentError::Shape(format!(
+                "label {action}: expected < {}",
+                self.n_actions
+            )));
+        }
+        self.replay.label_newest(action as u32)
+    }
+
     /// Call once per environment step (after `observe_step`): from
     /// `learning_starts` on, one update every `train_frequency` steps, and
     /// the target update rule (hard copy every N steps, or soft after each update).

@@ -38,6 +38,14 @@ pub struct AgentConfig {
     pub max_grad_norm: f64,
     /// Huber (smooth-L1) loss threshold between the quadratic and linear parts. Default `1.0`.
     pub huber_delta: f64,
+    /// Weight of the imitation term on transitions a teacher labelled
+    /// (`train.teacher`): DQfD's large-margin loss (Hester et al. 2018),
+    /// `max_a [Q(s,a) + margin * (a != a_E)] - Q(s, a_E)`, averaged over the
+    /// batch like the TD loss, so the teacher's action `a_E` ends up the
+    /// greedy one by at least the margin. `0` (default) turns it off; DQfD uses 1.
+    pub imitation_weight: f64,
+    /// The margin of the imitation term. Default `0.8` (DQfD).
+    pub imitation_margin: f64,
     /// Exploration strategy and its parameters. Default: linear epsilon decay.
     pub exploration: ExplorationConfig,
     /// Save the replay buffer with each checkpoint, so that resume is exact
@@ -73,6 +81,8 @@ impl Default for AgentConfig {
             target_update: TargetUpdate::default(),
             max_grad_norm: 10.0,
             huber_delta: 1.0,
+            imitation_weight: 0.0,
+            imitation_margin: 0.8,
             exploration: ExplorationConfig::default(),
             save_replay: false,
             learner: LearnerChoice::Auto,
@@ -260,6 +270,14 @@ impl AgentConfig {
                 self.max_grad_norm.to_string(),
                 "0 (off) or a positive number",
             );
+        }
+        for (n, v) in [
+            ("imitation_weight", self.imitation_weight),
+            ("imitation_margin", self.imitation_margin),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(n, v.to_string(), "0 (off) or a positive number");
+            }
         }
         if !(self.huber_delta > 0.0) {
             return bad(

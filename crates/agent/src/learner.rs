@@ -3,7 +3,7 @@
 use crate::adam::Adam;
 use crate::fused::{FusedLearner, NetLayout, Prec, UpdateParams};
 use crate::qnet::{ObsShape, QNetwork, PARAM_NAMES};
-use crate::replay::Batch;
+use crate::replay::{Batch, NO_LABEL};
 use crate::{AgentConfig, AgentError, LearnerChoice, TargetUpdate};
 use candle_core::{DType, Device, Tensor};
 use rand_chacha::ChaCha8Rng;
@@ -38,7 +38,8 @@ impl LearnerKind {
 /// What one gradient update measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct UpdateStats {
-    /// Mean Huber loss over the batch (before the step).
+    /// Mean loss over the batch (before the step): Huber TD plus, with
+    /// `agent.imitation_weight`, the imitation term.
     pub loss: f32,
     /// Mean `Q_online(s, a)` of the batch's actions.
     pub mean_q: f32,
@@ -70,6 +71,41 @@ pub fn double_dqn_targets(
             r + gamma * (1.0 - d) * q_next_target[i * n_actions + a]
         })
         .collect()
+}
+
+/// DQfD's large-margin imitation term of one sample: `q` its Q-values,
+/// `label` the teacher's action. Returns the term's value
+/// `max_a [q_a + margin * (a != label)] - q_label` and the maximising action
+/// `a*`; its gradient is `+1` at `a*` and `-1` at `label` (zero when they are
+/// the same action, where the value is zero too).
+pub fn margin_term(q: &[f32], label: usize, margin: f32) -> (f32, usize) {
+    let lifted = |a: usize| q[a] + if a == label { 0.0 } else { margin };
+    let a_star = (0..q.len())
+        .max_by(|&x, &y| lifted(x).total_cmp(&lifted(y)).then(y.cmp(&x)))
+        .unwrap_or(label);
+    (lifted(a_star) - q[label], a_star)
+}
+
+/// Checks a batch's labels: none, or one per sample, each an action or
+/// [`crate::replay::NO_LABEL`].
+pub(crate) fn check_labels(batch: &Batch, n_actions: usize) -> Result<(), AgentError> {
+    let b = batch.len();
+    if !batch.labels.is_empty() && batch.labels.len() != b {
+        return Err(AgentError::Shape(format!(
+            "batch of {b} with {} labels, expected {b} or none",
+            batch.labels.len()
+        )));
+    }
+    match batch
+        .labels
+        .iter()
+        .find(|&&l| l != NO_LABEL && l as usize >= n_actions)
+    {
+        Some(l) => Err(AgentError::Shape(format!(
+            "label {l}: expected < {n_actions}"
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Huber loss per element: `0.5 d^2` for `|d| <= delta`, `delta (|d| - delta/2)` beyond.
@@ -111,6 +147,8 @@ pub struct Learner {
     gamma: f32,
     huber_delta: f64,
     max_grad_norm: f64,
+    imitation_weight: f64,
+    imitation_margin: f64,
     tau: Option<f64>,
 }
 
@@ -166,6 +204,8 @@ impl Learner {
             gamma: cfg.gamma as f32,
             huber_delta: cfg.huber_delta,
             max_grad_norm: cfg.max_grad_norm,
+            imitation_weight: cfg.imitation_weight,
+            imitation_margin: cfg.imitation_margin,
             tau,
         })
     }
@@ -214,6 +254,8 @@ impl Learner {
             gamma: self.gamma,
             huber_delta: self.huber_delta as f32,
             max_grad_norm: self.max_grad_norm,
+            imitation_weight: self.imitation_weight as f32,
+            imitation_margin: self.imitation_margin as f32,
         }
     }
 
@@ -277,8 +319,8 @@ impl Learner {
         Tensor::from_slice(data, (b, s.frames, s.height, s.width), net.device())
     }
 
-    /// candle's loss graph of `batch`: mean Huber loss (with autograd to the
-    /// online parameters), `Q_online(s, a)` per sample and the targets `y`.
+    /// candle's loss graph of `batch`: mean Huber loss plus the imitation
+    /// term of labelled samples (with autograd to the online parameters), `Q_online(s, a)` per sample and the targets `y`.
     /// Only for the candle backend (the reference).
     pub fn loss(&self, batch: &Batch) -> Result<(Tensor, Tensor, Vec<f32>), AgentError> {
         let Backend::Candle(c) = &self.backend else {
@@ -288,6 +330,7 @@ impl Learner {
         };
         let b = batch.len();
         let n = c.online.n_actions();
+        check_labels(batch, n)?;
         let dev = c.online.device().clone();
         let next = Self::batch_tensor(&c.online, &batch.next_obs, b)?;
         let q_next_online = host(&c.online.forward(&next)?)?;
@@ -305,7 +348,31 @@ impl Learner {
         let actions = Tensor::from_slice(&batch.actions, (b, 1), &dev)?;
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
         let y_t = Tensor::from_slice(&y, b, &dev)?;
-        let loss = huber(&(&q_sa - &y_t)?, self.huber_delta)?.mean_all()?;
+        let mut loss = huber(&(&q_sa - &y_t)?, self.huber_delta)?.mean_all()?;
+        let labelled = batch.labels.iter().any(|&l| l != NO_LABEL);
+        if self.imitation_weight > 0.0 && labelled {
+            // The term is linear in Q given a*: sum(q * coef) plus the margins.
+            let qh = host(&q)?;
+            let scale = (self.imitation_weight / b as f64) as f32;
+            let mut coef = vec![0.0f32; b * n];
+            let mut margins = 0.0f32;
+            for (i, &l) in batch.labels.iter().enumerate() {
+                if l == NO_LABEL {
+                    continue;
+                }
+                let l = l as usize;
+                let row = &qh[i * n..(i + 1) * n];
+                let (_, a_star) = margin_term(row, l, self.imitation_margin as f32);
+                if a_star != l {
+                    coef[i * n + a_star] += scale;
+                    coef[i * n + l] -= scale;
+                    margins += scale * self.imitation_margin as f32;
+                }
+            }
+            let coef = Tensor::from_slice(&coef, (b, n), &dev)?;
+            let term = ((&q * &coef)?.sum_all()? + margins as f64)?;
+            loss = (loss + term)?;
+        }
         Ok((loss, q_sa, y))
     }
 

@@ -29,7 +29,14 @@ pub struct Batch {
     pub terminated: Vec<f32>,
     /// 1.0 where the episode was cut by the time limit (bootstraps).
     pub truncated: Vec<f32>,
+    /// The teacher's action in `s` ([`NO_LABEL`] where none was recorded):
+    /// the learner's imitation term (`agent.imitation_weight`) pulls the
+    /// greedy action toward it.
+    pub labels: Vec<u32>,
 }
+
+/// The label of a transition no teacher labelled.
+pub const NO_LABEL: u32 = u32::MAX;
 
 impl Batch {
     pub fn len(&self) -> usize {
@@ -48,6 +55,8 @@ pub struct ReplayBuffer {
     frames: Vec<u8>,
     actions: Vec<u32>,
     rewards: Vec<f32>,
+    /// The teacher's action per step slot, or [`NO_LABEL`].
+    labels: Vec<u32>,
     /// bit 0: episode start, bit 1: terminated, bit 2: truncated.
     flags: Vec<u8>,
     /// Slots ever pushed; slot of absolute index `i` is `i % capacity`.
@@ -88,14 +97,15 @@ impl ReplayBuffer {
             frames: Vec::new(),
             actions: Vec::new(),
             rewards: Vec::new(),
+            labels: Vec::new(),
             flags: Vec::new(),
             total: 0,
         }
     }
 
-    /// Memory per stored transition: one frame plus action, reward and flags.
+    /// Memory per stored transition: one frame plus action, label, reward and flags.
     pub fn bytes_per_transition(&self) -> usize {
-        self.frame_len + std::mem::size_of::<u32>() + std::mem::size_of::<f32>() + 1
+        self.frame_len + 2 * std::mem::size_of::<u32>() + std::mem::size_of::<f32>() + 1
     }
 
     /// Frames currently held.
@@ -123,11 +133,13 @@ impl ReplayBuffer {
             self.frames.extend_from_slice(frame);
             self.actions.push(action);
             self.rewards.push(reward);
+            self.labels.push(NO_LABEL);
             self.flags.push(flags);
         } else {
             self.frames[slot * self.frame_len..(slot + 1) * self.frame_len].copy_from_slice(frame);
             self.actions[slot] = action;
             self.rewards[slot] = reward;
+            self.labels[slot] = NO_LABEL;
             self.flags[slot] = flags;
         }
         self.total += 1;
@@ -159,6 +171,21 @@ impl ReplayBuffer {
         let f = if terminated { TERMINATED } else { 0 } | if truncated { TRUNCATED } else { 0 };
         self.push(frame_after, action, reward, f);
         Ok(())
+    }
+
+    /// Labels the newest transition with the teacher's action in its state
+    /// `s` (call after [`Self::push_step`]).
+    pub fn label_newest(&mut self, label: u32) -> Result<(), AgentError> {
+        let newest = self.total.checked_sub(1).map(|t| self.slot(t));
+        match newest {
+            Some(s) if self.flags[s] & START == 0 => {
+                self.labels[s] = label;
+                Ok(())
+            }
+            _ => Err(AgentError::Shape(
+                "replay label_newest: the newest slot is no step".into(),
+            )),
+        }
     }
 
     fn slot(&self, abs: u64) -> usize {
@@ -259,6 +286,7 @@ impl ReplayBuffer {
         out.rewards.clear();
         out.terminated.clear();
         out.truncated.clear();
+        out.labels.clear();
         let mut idx = vec![0u64; self.frames_per_stack];
         for i in 0..batch {
             let t = loop {
@@ -280,6 +308,7 @@ impl ReplayBuffer {
             );
             out.actions.push(self.actions[s]);
             out.rewards.push(self.rewards[s]);
+            out.labels.push(self.labels[s]);
             out.terminated.push(if self.flags[s] & TERMINATED != 0 {
                 1.0
             } else {
@@ -294,10 +323,11 @@ impl ReplayBuffer {
         Ok(())
     }
 
-    /// The largest stored action, if any (a loaded buffer's are checked
-    /// against the agent's action count).
+    /// The largest stored action or label, if any (a loaded buffer's are
+    /// checked against the agent's action count).
     pub fn max_action(&self) -> Option<u32> {
-        self.actions.iter().copied().max()
+        let labels = self.labels.iter().copied().filter(|&l| l != NO_LABEL);
+        self.actions.iter().copied().chain(labels).max()
     }
 
     /// Saves the whole buffer (frames, transition data, position) to a safetensors file.
@@ -306,6 +336,7 @@ impl ReplayBuffer {
         let total = self.total.to_le_bytes();
         let actions: Vec<u8> = self.actions.iter().flat_map(|a| a.to_le_bytes()).collect();
         let rewards: Vec<u8> = self.rewards.iter().flat_map(|a| a.to_le_bytes()).collect();
+        let labels: Vec<u8> = self.labels.iter().flat_map(|a| a.to_le_bytes()).collect();
         let tensors = vec![
             (
                 "frames",
@@ -313,6 +344,7 @@ impl ReplayBuffer {
             ),
             ("actions", TensorView::new(Dtype::U32, vec![n], &actions)?),
             ("rewards", TensorView::new(Dtype::F32, vec![n], &rewards)?),
+            ("labels", TensorView::new(Dtype::U32, vec![n], &labels)?),
             ("flags", TensorView::new(Dtype::U8, vec![n], &self.flags)?),
             ("total", TensorView::new(Dtype::U64, vec![1], &total)?),
         ];
@@ -373,6 +405,15 @@ impl ReplayBuffer {
             .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
             .collect();
         let flags = get("flags")?;
+        // Files from before labels existed hold none.
+        let labels: Vec<u32> = match st.tensor("labels") {
+            Ok(t) => t
+                .data()
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
+            Err(_) => vec![NO_LABEL; flags.len()],
+        };
         let total = u64::from_le_bytes(
             get("total")?
                 .try_into()
@@ -382,6 +423,7 @@ impl ReplayBuffer {
         if frames.len() != n * self.frame_len
             || actions.len() != n
             || rewards.len() != n
+            || labels.len() != n
             || n > self.capacity
             || total < n as u64
             // Until it wraps the buffer holds every frame ever pushed; a
@@ -395,6 +437,7 @@ impl ReplayBuffer {
         self.frames = frames;
         self.actions = actions;
         self.rewards = rewards;
+        self.labels = labels;
         self.flags = flags;
         self.total = total;
         Ok(())

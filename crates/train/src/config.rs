@@ -109,6 +109,12 @@ pub struct TrainConfig {
     /// Probability that an episode starting in that window is the
     /// teacher's, drawn from the episode's seed (a resumed run draws the same).
     pub teacher_probability: f64,
+    /// Which steps carry the teacher's action as a label for the imitation
+    /// term (`agent.imitation_weight`): `flown` (default: the steps the
+    /// teacher flew, DQfD's demonstrations) or `every-step` (also the
+    /// agent's own steps in the teacher's window, labelled with what the
+    /// teacher would have done there, as DAgger does).
+    pub teacher_labels: String,
 }
 
 impl Default for TrainConfig {
@@ -124,6 +130,7 @@ impl Default for TrainConfig {
             teacher: String::new(),
             teacher_fraction: 0.3,
             teacher_probability: 0.5,
+            teacher_labels: "flown".into(),
         }
     }
 }
@@ -240,6 +247,12 @@ impl RunConfig {
             bail!(
                 "bad value for `train.teacher`: {:?}: expected \"\" (off) or \"servo\"",
                 t.teacher
+            );
+        }
+        if !["flown", "every-step"].contains(&t.teacher_labels.as_str()) {
+            bail!(
+                "bad value for `train.teacher_labels`: {:?}: expected \"flown\" or \"every-step\"",
+                t.teacher_labels
             );
         }
         for (k, v) in [

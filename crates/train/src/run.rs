@@ -333,7 +333,8 @@ impl Trainer {
         let seed = episode_seed(self.cfg.seed, self.state.episode);
         let (mut obs, mut info) = self.env.reset(seed)?;
         let episode_start = self.state.step - self.state.episode_actions.len() as u64;
-        let mut by_teacher = teacher.is_some() && self.teacher_flies(seed, episode_start);
+        let (mut by_teacher, mut labelled) =
+            self.teacher_roles(teacher.is_some(), seed, episode_start);
         if let Some(t) = teacher.as_mut() {
             t.reset(seed);
         }
@@ -348,10 +349,11 @@ impl Trainer {
                 self.agent.observe_reset(obs.latest())?;
             }
             for &a in &self.state.episode_actions {
-                if let Some(t) = teacher.as_mut().filter(|_| by_teacher) {
-                    // Its state (the side it last saw the person) follows the replay.
-                    t.act(&obs, &info);
-                }
+                // The teacher's state (the side it last saw the person) follows the replay.
+                let label = match teacher.as_mut() {
+                    Some(t) if labelled => Some(t.act(&obs, &info)),
+                    _ => None,
+                };
                 let s = self.env.step(a as usize)?;
                 if refill {
                     self.agent.observe_step(
@@ -361,6 +363,9 @@ impl Trainer {
                         s.terminated,
                         s.truncated,
                     )?;
+                    if let Some(l) = label {
+                        self.agent.observe_label(l)?;
+                    }
                 }
                 stats.record(s.reward, &s.info, s.truncated);
                 obs = s.obs;
@@ -380,16 +385,23 @@ impl Trainer {
             }
             // 1. act (the exploration strategy decides, or the teacher
             // flies this episode), 2. step the Env.
-            let action = match teacher.as_mut() {
-                Some(t) if by_teacher => t.act(&obs, &info),
+            let label = match teacher.as_mut() {
+                Some(t) if labelled => Some(t.act(&obs, &info)),
+                _ => None,
+            };
+            let action = match label {
+                Some(a) if by_teacher => a,
                 _ => self.agent.act(&obs.data, self.state.step)?.0,
             };
             let s = self.env.step(action)?;
             self.state.step += 1;
             let step = self.state.step;
-            // 3. remember the transition, 4. learn from replay.
+            // 3. remember the transition (with the teacher's label), 4. learn from replay.
             self.agent
                 .observe_step(action, s.reward, s.obs.latest(), s.terminated, s.truncated)?;
+            if let Some(l) = label {
+                self.agent.observe_label(l)?;
+            }
             if let Some(u) = self.agent.train_step(step)? {
                 self.state.loss_sum += u.loss as f64;
                 self.state.loss_count += 1;
@@ -418,7 +430,8 @@ impl Trainer {
                 self.state.loss_count = 0;
                 let seed = episode_seed(self.cfg.seed, self.state.episode);
                 (obs, info) = self.env.reset(seed)?;
-                by_teacher = teacher.is_some() && self.teacher_flies(seed, self.state.step);
+                (by_teacher, labelled) =
+                    self.teacher_roles(teacher.is_some(), seed, self.state.step);
                 if let Some(t) = teacher.as_mut() {
                     t.reset(seed);
                 }
@@ -490,10 +503,26 @@ impl Trainer {
     /// `teacher_probability`, drawn from the seed alone.
     fn teacher_flies(&self, seed: u64, start: u64) -> bool {
         let t = &self.cfg.train;
-        let window = (t.teacher_fraction * t.total_steps as f64) as u64;
         // A second SplitMix64 draw of the seed: independent of the world's own use of it.
         let u = (episode_seed(seed ^ 0x7eac_4e25, 1) >> 11) as f64 / (1u64 << 53) as f64;
-        start < window && u < t.teacher_probability
+        self.in_teacher_window(start) && u < t.teacher_probability
+    }
+
+    fn in_teacher_window(&self, start: u64) -> bool {
+        let t = &self.cfg.train;
+        start < (t.teacher_fraction * t.total_steps as f64) as u64
+    }
+
+    /// For the episode of `seed` starting at step `start` (with a teacher
+    /// configured): whether the teacher flies it, and whether its steps
+    /// carry the teacher's labels (`train.teacher_labels`).
+    fn teacher_roles(&self, has_teacher: bool, seed: u64, start: u64) -> (bool, bool) {
+        let flies = has_teacher && self.teacher_flies(seed, start);
+        let every = self.cfg.train.teacher_labels == "every-step";
+        (
+            flies,
+            flies || (has_teacher && every && self.in_teacher_window(start)),
+        )
     }
 
     fn episode_row(&self, stats: &EpisodeStats) -> EpisodeRow {

@@ -111,6 +111,19 @@ fn teacher_episodes_are_marked_and_resume_is_exact() {
     assert!(rows.iter().any(|r| r.teacher) && rows.iter().any(|r| !r.teacher));
 }
 
+/// The imitation term with every step labelled (DAgger-style): resume
+/// stays exact (the teacher's state follows the replayed episode).
+#[test]
+fn every_step_labels_with_imitation_resume_exactly() {
+    let mut cfg = small_config();
+    cfg.train.teacher = "servo".into();
+    cfg.train.teacher_fraction = 0.8;
+    cfg.train.teacher_probability = 0.3;
+    cfg.train.teacher_labels = "every-step".into();
+    cfg.agent.imitation_weight = 1.0;
+    check_exact(cfg, "every-step labels");
+}
+
 #[test]
 fn refuses_to_overwrite_a_run_and_names_resume() {
     let dir = tempfile::tempdir().unwrap();

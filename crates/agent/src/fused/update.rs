@@ -7,9 +7,10 @@ use crate::fused::layout::NetLayout;
 use crate::fused::net::{
     backward, conv1_forward, forward, forward_rest, grow, Acts, Grads, Scratch,
 };
-use crate::learner::{double_dqn_targets, UpdateStats};
+use crate::learner::{check_labels, double_dqn_targets, margin_term, UpdateStats};
 use crate::qnet::HIDDEN;
 use crate::replay::Batch;
+use crate::replay::NO_LABEL;
 use crate::AgentError;
 use std::sync::Mutex;
 
@@ -19,6 +20,9 @@ pub struct UpdateParams {
     pub gamma: f32,
     pub huber_delta: f32,
     pub max_grad_norm: f64,
+    /// The imitation term's weight (0: off) and margin ([`crate::learner::margin_term`]).
+    pub imitation_weight: f32,
+    pub imitation_margin: f32,
 }
 
 /// Buffers of a batch-`B` update, allocated once.
@@ -136,6 +140,7 @@ impl FusedLearner {
         if let Some(a) = batch.actions.iter().find(|a| **a as usize >= n) {
             return Err(AgentError::Shape(format!("action {a}: expected < {n}")));
         }
+        check_labels(batch, n)?;
         // The bf16 path gathers with 32-bit offsets into one batch tensor.
         let per_sample = l.conv.iter().map(|g| g.c * g.plane()).max().unwrap_or(0);
         if l.prec == Prec::Bf16Amx && b.saturating_mul(per_sample) > i32::MAX as usize {
@@ -197,6 +202,19 @@ impl FusedLearner {
             loss += 0.5 * c * c + (d.abs() - c) * delta;
             dq[i * n + a as usize] = d.clamp(-delta, delta) / b as f32;
             q_sa.push(q);
+        }
+        if hp.imitation_weight > 0.0 {
+            let scale = hp.imitation_weight / b as f32;
+            for (i, &l) in batch.labels.iter().enumerate() {
+                if l == NO_LABEL {
+                    continue;
+                }
+                let l = l as usize;
+                let (j, a_star) = margin_term(&w.s.q[i * n..(i + 1) * n], l, hp.imitation_margin);
+                loss += hp.imitation_weight * j;
+                dq[i * n + a_star] += scale;
+                dq[i * n + l] -= scale;
+            }
         }
         backward(
             l,

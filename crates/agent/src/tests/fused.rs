@@ -64,7 +64,19 @@ fn candle_grads(l: &Learner, b: &Batch) -> (f32, Vec<f32>, Vec<f32>, Vec<Vec<f32
 /// Loss, `Q(s, a)`, targets and all fourteen parameter gradients of the
 /// fused learner agree with candle's to 1e-4 on a fixed batch.
 fn check_gradients(shape: ObsShape, n_actions: usize, b: usize, seed: u64) {
-    let cfg = EXACT.clone();
+    check_gradients_with(&EXACT, shape, n_actions, b, seed, &[]);
+}
+
+/// [`check_gradients`] under `cfg`, with the batch's `labels`.
+fn check_gradients_with(
+    cfg: &AgentConfig,
+    shape: ObsShape,
+    n_actions: usize,
+    b: usize,
+    seed: u64,
+    labels: &[u32],
+) {
+    let cfg = cfg.clone();
     let c = learner_for(&cfg, shape, n_actions, LearnerKind::Candle, seed);
     let mut f = learner_for(&cfg, shape, n_actions, LearnerKind::Fused, seed);
     assert_eq!(
@@ -80,6 +92,10 @@ fn check_gradients(shape: ObsShape, n_actions: usize, b: usize, seed: u64) {
         3,
         4,
     );
+    let batch = Batch {
+        labels: labels.to_vec(),
+        ..batch
+    };
     let (loss_c, q_c, y_c, g_c) = candle_grads(&c, &batch);
     let hp = f.update_params();
     let fl = f.fused_mut().unwrap();
@@ -132,6 +148,84 @@ fn fused_gradients_match_candle_on_odd_shapes_and_batch_1() {
         width: 37,
     };
     check_gradients(tiny, 1, 2, 5);
+}
+
+/// The imitation term (DQfD's large margin) on labelled samples, some
+/// unlabelled: the fused learner's loss and gradients equal candle's.
+#[test]
+fn fused_imitation_term_matches_candle() {
+    use crate::replay::NO_LABEL;
+    let cfg = AgentConfig {
+        imitation_weight: 1.5,
+        imitation_margin: 0.8,
+        ..EXACT.clone()
+    };
+    let quick = ObsShape {
+        frames: 4,
+        height: 42,
+        width: 42,
+    };
+    let labels = [3, NO_LABEL, 0, 7, NO_LABEL, 5];
+    check_gradients_with(&cfg, quick, 8, labels.len(), 11, &labels);
+    // A label equal to the sample's action, and a batch with no label at all.
+    check_gradients_with(&cfg, quick, 8, 2, 12, &[0, 1]);
+    check_gradients_with(&cfg, quick, 8, 2, 13, &[NO_LABEL, NO_LABEL]);
+}
+
+/// Updates on a fixed batch with a strong imitation term make each
+/// labelled observation's greedy action its label, on both learners.
+#[test]
+fn imitation_makes_the_labels_greedy() {
+    let shape = super::SMALL;
+    for kind in [LearnerKind::Fused, LearnerKind::Candle] {
+        let cfg = AgentConfig {
+            learning_rate: 1e-3,
+            imitation_weight: 5.0,
+            ..EXACT.clone()
+        };
+        let mut l = learner_for(&cfg, shape, 4, kind, 21);
+        let b = batch_for(shape, 4, 8, &mut ChaCha8Rng::seed_from_u64(22), 3, 5);
+        // Labels unlike the batch's actions (action i % 4, label (i + 2) % 4).
+        let labels: Vec<u32> = (0..8).map(|i| (i + 2) % 4).collect();
+        let b = Batch {
+            labels: labels.clone(),
+            ..b
+        };
+        let greedy = |l: &Learner| -> Vec<u32> {
+            b.obs
+                .chunks(shape.len())
+                .map(|o| crate::explore::argmax(&l.q_values(o).unwrap()) as u32)
+                .collect()
+        };
+        assert_ne!(greedy(&l), labels, "{kind:?}: already greedy at init");
+        for _ in 0..200 {
+            l.update(&b).unwrap();
+        }
+        assert_eq!(greedy(&l), labels, "{kind:?}");
+    }
+}
+
+#[test]
+fn bad_labels_are_refused_with_the_value_named() {
+    let shape = super::SMALL;
+    let mut l = learner_for(&EXACT, shape, 4, LearnerKind::Fused, 1);
+    let b = batch_for(shape, 4, 3, &mut ChaCha8Rng::seed_from_u64(2), 3, 5);
+    let e = l
+        .update(&Batch {
+            labels: vec![0, 4, 1],
+            ..b.clone()
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("label 4: expected < 4"), "{e}");
+    let e = l
+        .update(&Batch {
+            labels: vec![0],
+            ..b
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 with 1 labels"), "{e}");
 }
 
 #[test]

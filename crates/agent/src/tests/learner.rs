@@ -63,6 +63,7 @@ pub(crate) fn batch_for(
         truncated: (0..b)
             .map(|i| (i % truncated_every == 1) as u8 as f32)
             .collect(),
+        labels: Vec::new(),
     }
 }
 

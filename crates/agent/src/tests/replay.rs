@@ -1,4 +1,4 @@
-use crate::replay::ReplayBuffer;
+use crate::replay::{ReplayBuffer, NO_LABEL};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -123,6 +123,7 @@ fn sampling_is_seeded_and_save_load_round_trips() {
         (a.obs, a.next_obs, a.actions, a.rewards, a.terminated),
         (b.obs, b.next_obs, b.actions, b.rewards, b.terminated)
     );
+    assert!(a.labels.iter().all(|&l| l == NO_LABEL));
     let mut wrong = ReplayBuffer::new(2, 6, 40);
     let err = wrong.load(&path).unwrap_err().to_string();
     assert!(err.contains("capacity is 50, expected 40"), "{err}");
@@ -137,7 +138,7 @@ fn bad_frames_are_rejected_with_sizes_named() {
         buf.push_step(0, 0.0, &[0u8; 7056], false, false).is_err(),
         "step before reset"
     );
-    assert_eq!(buf.bytes_per_transition(), 7056 + 9);
+    assert_eq!(buf.bytes_per_transition(), 7056 + 13);
 }
 
 #[test]
@@ -180,4 +181,59 @@ fn a_saved_position_past_the_frames_held_is_refused() {
         err.contains("r.safetensors: inconsistent replay tensors"),
         "{err}"
     );
+}
+
+/// A label set on the newest step is sampled with that transition, survives
+/// save and load, and is cleared when its slot is overwritten; a file from
+/// before labels existed loads with none.
+#[test]
+fn labels_follow_their_transition_through_save_and_wrap() {
+    let mut buf = ReplayBuffer::new(1, 1, 6);
+    assert!(buf.label_newest(1).is_err(), "nothing pushed");
+    buf.push_reset(&[0]).unwrap();
+    assert!(buf.label_newest(1).is_err(), "newest is an episode start");
+    for t in 1..=4u8 {
+        buf.push_step(0, 0.0, &[t], false, false).unwrap();
+        if t % 2 == 0 {
+            buf.label_newest(t as u32 + 10).unwrap();
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let b = buf.sample(64, &mut rng).unwrap();
+    for (next, label) in b.next_obs.iter().zip(&b.labels) {
+        let t = (next * 255.0).round() as u32;
+        let want = if t % 2 == 0 { t + 10 } else { NO_LABEL };
+        assert_eq!(*label, want, "transition into frame {t}");
+    }
+    assert_eq!(buf.max_action(), Some(14));
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("replay.safetensors");
+    buf.save(&path).unwrap();
+    let mut back = ReplayBuffer::new(1, 1, 6);
+    back.load(&path).unwrap();
+    let c = back.sample(64, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+    assert_eq!((&b.next_obs, &b.labels), (&c.next_obs, &c.labels));
+
+    // Without the labels tensor (an older file): no labels.
+    let bytes = std::fs::read(&path).unwrap();
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let views: Vec<_> = st
+        .tensors()
+        .into_iter()
+        .filter(|(n, _)| n != "labels")
+        .collect();
+    let old = safetensors::serialize(views, header.metadata().clone()).unwrap();
+    let mut back = ReplayBuffer::new(1, 1, 6);
+    back.load_bytes(&old, "old.safetensors").unwrap();
+    let c = back.sample(16, &mut rng).unwrap();
+    assert!(c.labels.iter().all(|&l| l == NO_LABEL));
+
+    // Overwriting the labelled slots clears their labels.
+    for t in 5..=12u8 {
+        buf.push_step(0, 0.0, &[t], false, false).unwrap();
+    }
+    let d = buf.sample(64, &mut rng).unwrap();
+    assert!(d.labels.iter().all(|&l| l == NO_LABEL), "{:?}", d.labels);
 }
