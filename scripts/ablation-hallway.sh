@@ -2,9 +2,11 @@
 # The hallway ablation of docs/results.md: 8 vs 17 actions x the article's
 # reward vs the reward with the keep-distance and lost-person terms, then
 # what the first cells suggested (the 8 actions plus hover/climb/descend in
-# place without the backward ones; a collision penalty of -50), 3 seeds per
+# place without the backward ones; a collision penalty of -50; learning from
+# the pass-under servo: demonstrations, DQfD, DAgger), 3 seeds per
 # cell, the same budget per cell (configs/follow.toml: 60,000
-# steps at 42x42). Each run trains with one worker thread, two runs at a time
+# steps at 42x42; the four a17-teacher/dqfd/dagger cells 150,000). CELLS
+# picks cells (default: the first eight). Each run trains with one worker thread, two runs at a time
 # (on 2 cores that does more updates than one two-thread run), then its
 # best.safetensors is evaluated on the 20 fixed episodes (seeds 1000..1019,
 # 600 steps) that every table in docs/results.md uses.
@@ -32,6 +34,15 @@ declare -A cells=(
   [a11-shaped-c50]="--config configs/follow.toml $hover $shaped --set task.reward.collision=-50"
   [a17-shaped-c50]="--config configs/follow.toml --config configs/actions-17.toml $shaped --set task.reward.collision=-50"
   [a17-close]="--config configs/follow.toml --config configs/actions-17.toml --set task.reward.distance_weight=1.0 --set task.reward.target_box_height=0.7 --set task.reward.lost_penalty=1.0"
+  # Learning from the pass-under servo, 150,000 steps (configs/teacher.toml
+  # and configs/dagger.toml set the budget): demonstrations only; DQfD's
+  # margin term on the teacher's own steps; DAgger (every step labelled,
+  # the teacher flies half the episodes of the whole run); labels only (the
+  # agent flies every episode).
+  [a17-teacher]="--config configs/follow.toml --config configs/actions-17.toml --config configs/teacher.toml"
+  [a17-dqfd]="--config configs/follow.toml --config configs/actions-17.toml --config configs/teacher.toml --set agent.imitation_weight=1.0"
+  [a17-dagger]="--config configs/follow.toml --config configs/actions-17.toml --config configs/dagger.toml"
+  [a17-dagger-p0]="--config configs/follow.toml --config configs/actions-17.toml --config configs/dagger.toml --set train.teacher_probability=0.0"
 )
 run_one() {  # cell seed
   local dir="$out/$1/s$2"

@@ -150,7 +150,7 @@ fn train_with_a_16x16_observation_names_the_key_without_a_backtrace() {
 }
 
 #[test]
-fn a_bad_teacher_or_centre_y_names_the_key_value_and_what_was_expected() {
+fn a_bad_teacher_imitation_or_centre_y_names_the_key_value_and_what_was_expected() {
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run").display().to_string();
     for (set, wanted) in [
@@ -165,6 +165,14 @@ fn a_bad_teacher_or_centre_y_names_the_key_value_and_what_was_expected() {
         (
             "task.reward.centre_y=2.0",
             ["task.reward.centre_y", "2", "0 (top) to 1"],
+        ),
+        (
+            "train.teacher_labels=\"all\"",
+            ["train.teacher_labels", "all", "every-step"],
+        ),
+        (
+            "agent.imitation_weight=-1.0",
+            ["agent.imitation_weight", "-1", "positive number"],
         ),
     ] {
         fails_fast_naming(
