@@ -249,12 +249,13 @@ fn the_17_action_table_flies_backwards_and_the_servo_backs_away() {
     assert!(commands[servo.act(&obs, &close)].forward > 0.0);
 }
 
-#[test]
-fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
-    use skyfollow_task::{evaluate, ActionSpec, EpisodeEnd, ServoConfig, ServoPolicy};
-    // The Hallway's turn-back, where the plain servo is walked into: above
-    // the person's head it hovers, they pass under it, it turns round. At
-    // 42x42 and 600 steps each episode holds several turn-backs.
+/// Two 600-step episodes (seeds 1000, 1001) of the pass-under servo at
+/// 42x42 with the 17-action table in `world`.
+fn pass_under_servo_episodes(
+    world: &str,
+    cfg: skyfollow_task::ServoConfig,
+) -> skyfollow_task::EvalSummary {
+    use skyfollow_task::{evaluate, ActionSpec, ServoConfig, ServoPolicy};
     let mut task = TaskConfig::default();
     task.actions = ActionSpec::backward_table();
     task.observation.width = 42;
@@ -264,14 +265,23 @@ fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
         height: 42,
         ..SimConfig::default()
     };
-    let mut e = env_with("hallway", task, sim_cfg);
+    let mut e = env_with(world, task, sim_cfg);
     let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
     let cfg = ServoConfig {
         pass_under: true,
-        ..ServoConfig::default()
+        ..cfg
     };
     let mut servo = ServoPolicy::new(cfg, commands, 20.0);
-    let s = evaluate(&mut e, &mut servo, 2, 1000, |_| {}).unwrap();
+    evaluate(&mut e, &mut servo, 2, 1000, |_| {}).unwrap()
+}
+
+#[test]
+fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
+    use skyfollow_task::EpisodeEnd;
+    // The Hallway's turn-back, where the plain servo is walked into: above
+    // the person's head it hovers, they pass under it, it turns round. At
+    // 42x42 and 600 steps each episode holds several turn-backs.
+    let s = pass_under_servo_episodes("hallway", Default::default());
     assert!(
         s.per_episode
             .iter()
@@ -280,4 +290,27 @@ fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
         s.per_episode
     );
     assert!(s.follow_rate > 0.85, "follow rate {}", s.follow_rate);
+}
+
+#[test]
+fn the_pass_under_servo_with_a_floor_cap_keeps_the_person_in_view_without_a_ceiling() {
+    use skyfollow_task::ServoConfig;
+    // Simple has no ceiling in the camera's reach: holding `ceiling_depth`
+    // the servo climbs until the person leaves the image; `floor_depth`
+    // caps its height (3.5 m of range down the bottom row, about 2.5 m).
+    let uncapped = pass_under_servo_episodes("simple", ServoConfig::default());
+    let capped = pass_under_servo_episodes(
+        "simple",
+        ServoConfig {
+            floor_depth: 3.5,
+            ..ServoConfig::default()
+        },
+    );
+    assert!(
+        uncapped.follow_rate < 0.6,
+        "uncapped {}",
+        uncapped.follow_rate
+    );
+    assert!(capped.follow_rate > 0.85, "capped {}", capped.follow_rate);
+    assert_eq!(capped.collision_rate, 0.0);
 }

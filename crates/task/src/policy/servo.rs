@@ -50,6 +50,12 @@ pub struct ServoConfig {
     /// bottom 0.5 m above a 1.75 m person's head.
     #[serde(alias = "ceiling_clearance")]
     pub ceiling_depth: f32,
+    /// `pass_under`: the most the image's bottom row may read (m; the floor,
+    /// about 45 degrees down, at about 1.4x the drone's height), so that
+    /// under a high ceiling or none (Simple, tall generated rooms) it holds
+    /// about `floor_depth / 1.4` m instead of climbing out of the person's
+    /// view: 3.5 caps it near 2.5 m. 0: no cap (the Hallway recipe).
+    pub floor_depth: f32,
     /// `pass_under`: box height above which the drone hovers and lets the
     /// person come (seen from above, the box is shorter than at their height).
     pub hover_box_height: f32,
@@ -93,6 +99,7 @@ impl Default for ServoConfig {
             obstacle_distance: 1.5,
             pass_under: false,
             ceiling_depth: 0.85,
+            floor_depth: 0.0,
             hover_box_height: 0.3,
             cruise_box_height: 0.2,
             side_clearance: 0.8,
@@ -101,6 +108,10 @@ impl Default for ServoConfig {
         }
     }
 }
+
+/// The widest centre third of a row the pass-under follower reads without
+/// allocating (a 1536-pixel-wide camera).
+const MAX_ROW: usize = 512;
 
 pub struct ServoPolicy {
     cfg: ServoConfig,
@@ -161,16 +172,43 @@ impl ServoPolicy {
     }
 
     /// Depths (m) the pass-under follower reads from the newest frame: the
-    /// top row's (median of its centre third; the ceiling, under one) and the
-    /// nearest depth in the left and right quarters of the horizon band
-    /// (rows 2/5 to 3/5, clear of floor and ceiling).
-    fn clearances(&self, obs: &Observation) -> (f32, f32, f32) {
+    /// top row's (median of its centre third; the ceiling, under one), the
+    /// bottom row's (the same outside the person's box, which is painted
+    /// white; `None` when the box covers it), and the nearest depth in the
+    /// left and right quarters of the horizon band (rows 2/5 to 3/5, clear
+    /// of floor and ceiling).
+    fn clearances(
+        &self,
+        obs: &Observation,
+        bbox: Option<[f32; 4]>,
+    ) -> (f32, Option<f32>, f32, f32) {
         let (w, h) = (obs.width, obs.height);
         let f = obs.latest();
         let to_m = |v: u8| v as f32 / 255.0 * self.d_max;
-        let mut top: Vec<u8> = f[w / 3..(2 * w) / 3].to_vec();
-        top.sort_unstable();
-        let ceiling = top.get(top.len() / 2).map_or(self.d_max, |&v| to_m(v));
+        let median = |row: &mut [u8]| {
+            row.sort_unstable();
+            row.get(row.len() / 2).map(|&v| to_m(v))
+        };
+        let mut top = [0u8; MAX_ROW];
+        let third = (w / 3..(2 * w) / 3).take(MAX_ROW);
+        let n = third.len();
+        for (dst, x) in top.iter_mut().zip(third.clone()) {
+            *dst = f[x];
+        }
+        let ceiling = median(&mut top[..n]).unwrap_or(self.d_max);
+        let in_box = |x: usize| {
+            bbox.is_some_and(|b| {
+                let u = (x as f32 + 0.5) / w as f32;
+                u >= b[0] && u <= b[2] && b[3] >= 1.0 - 0.5 / h as f32
+            })
+        };
+        let mut bottom = [0u8; MAX_ROW];
+        let mut m = 0;
+        for x in third.filter(|&x| !in_box(x)) {
+            bottom[m] = f[(h - 1) * w + x];
+            m += 1;
+        }
+        let floor = median(&mut bottom[..m]);
         let band = |x0: usize, x1: usize| {
             let mut m = u8::MAX;
             for y in (2 * h) / 5..(3 * h) / 5 {
@@ -180,7 +218,7 @@ impl ServoPolicy {
             }
             to_m(m)
         };
-        (ceiling, band(0, w / 4), band((3 * w) / 4, w))
+        (ceiling, floor, band(0, w / 4), band((3 * w) / 4, w))
     }
 
     /// The `pass_under` follower. Above the person's head it cannot be walked
@@ -190,7 +228,11 @@ impl ServoPolicy {
     /// `ceiling_depth`), then walls beside it, then steering, then speed.
     fn act_pass_under(&mut self, obs: &Observation, info: &StepInfo) -> usize {
         let c = &self.cfg;
-        let (ceiling, left, right) = self.clearances(obs);
+        let bbox = info.detection.as_ref().map(|d| d.bbox);
+        let (ceiling, floor, left, right) = self.clearances(obs, bbox);
+        // Too high above the floor counts as too near the ceiling.
+        let too_high = c.floor_depth > 0.0 && floor.is_some_and(|d| d > c.floor_depth + 0.15);
+        let low_enough = c.floor_depth <= 0.0 || floor.is_some_and(|d| d < c.floor_depth - 0.15);
         let cmd = |forward: f32, vertical: f32, yaw_deg: f32| VelocityCommand {
             forward,
             vertical,
@@ -198,10 +240,10 @@ impl ServoPolicy {
         };
         // Dead band of 0.15 m around the wanted depth, so it does not
         // climb and sink on alternate steps.
-        let vertical = if ceiling > c.ceiling_depth + 0.15 {
-            -0.5
-        } else if ceiling < c.ceiling_depth - 0.15 {
+        let vertical = if ceiling < c.ceiling_depth - 0.15 || too_high {
             0.5
+        } else if ceiling > c.ceiling_depth + 0.15 && low_enough {
+            -0.5
         } else {
             0.0
         };
