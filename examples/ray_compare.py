@@ -129,6 +129,7 @@ def main():
     p.add_argument("--scheduling", choices=["spread", "default"], default="spread",
                    help="Ray's placement of the runs: spread over the nodes, or Ray's default (packs a node first)")
     a = p.parse_args()
+    t0 = time.time()
     if not a.bin:
         p.error("--bin: no skyfollow on PATH")
     if a.seeds < 1:
@@ -204,6 +205,7 @@ def main():
 
     ran = [r for r in results if r["action"] != "kept"]
     print(json.dumps({"runs": len(results), "ran": len(ran), "wall_s": round(time.time() - start, 1),
+                      "setup_s": round(start - t0, 1),
                       "runs_per_node": dict(Counter(r.get("node_ip") for r in ran))}), flush=True)
     failed = [r for r in results if not r["finished"]]
     if failed:
@@ -212,7 +214,9 @@ def main():
                  "see their logs in OUT/logs/, then run the same command again")
     # Every run has its summary.json, so `compare` trains nothing: it reads
     # the runs and writes the curves, summary.csv and compare.md.
-    sys.exit(subprocess.run(compare_cmd, env=dict(os.environ, RAYON_NUM_THREADS="1")).returncode)
+    rc = subprocess.run(compare_cmd, env=dict(os.environ, RAYON_NUM_THREADS="1")).returncode
+    print(json.dumps({"compare_returncode": rc, "total_wall_s": round(time.time() - t0, 1)}), flush=True)
+    sys.exit(rc)
 
 
 if __name__ == "__main__":
