@@ -27,7 +27,9 @@ makes the paths absolute. Tasks are spread over the nodes (Ray's SPREAD
 scheduling; `--scheduling default` packs them as Ray would). Prints one JSON
 line per run as tasks finish (the node it ran on: IP, node id, host; its
 wall time; its final greedy evaluation from `summary.json`: follow rate,
-mean return, collision rate), then a count of runs per node.
+mean return, collision rate), then one with the runs per node and the
+tasks' wall time (`wall_s`; `setup_s` before them), and after `compare` one
+with its exit status and the whole command's wall time (`total_wall_s`).
 """
 
 from __future__ import annotations
