@@ -21,10 +21,12 @@ from skyfollow.vector import SkyfollowVectorEnv
 
 __all__ = ["SkyfollowEnv", "SkyfollowVectorEnv", "evaluate", "next_episode_seed", "ENV_IDS"]
 
-#: The registered ids and the built-in world each one runs.
+#: The registered ids and the world each one runs (``generated``: the
+#: generated world of each episode's seed, from the config's ``[worlds]``).
 ENV_IDS = {
     "skyfollow/Hallway-v0": "hallway",
     "skyfollow/Simple-v0": "simple",
+    "skyfollow/Generated-v0": "generated",
 }
 
 for _id, _world in ENV_IDS.items():

@@ -1,8 +1,8 @@
 //! The env's configuration: the env-relevant sections of a run config.
 //!
 //! A run-config TOML file (`configs/*.toml`, `skyfollow config
-//! --print-defaults`) loads as it is: `world`, `[sim]`, `[task]` and
-//! `[detector]` configure the env with the same keys, defaults and checks as
+//! --print-defaults`) loads as it is: `world`, `[worlds]`, `[sim]`, `[task]`
+//! and `[detector]` configure the env with the same keys, defaults and checks as
 //! `skyfollow train`/`eval`; the trainer's sections (`seed`, `[agent]`,
 //! `[train]`, `[servo]`, `[airsim]`) are accepted in a file and ignored, so
 //! the file a run was trained with gives the env it was trained on. Python
@@ -10,6 +10,7 @@
 //! so a bad key is named by serde whether it came from the file or a dict.
 
 use serde::Deserialize;
+use skyfollow_sim::world::{WorldSource, WorldsConfig};
 use skyfollow_sim::{EmbeddedSim, SimConfig};
 use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConfig};
 
@@ -18,16 +19,18 @@ use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConf
 pub type RustEnv = FollowEnv<EmbeddedSim, GroundTruthDetector>;
 
 /// Sections of a run config that configure skyfollow's trainer, not the env.
-/// `[worlds]` (generated worlds) is among them: the Python env plays one
-/// world, a built-in or a file (`skyfollow worlds generate` writes one).
-pub const TRAINER_KEYS: [&str; 6] = ["seed", "agent", "train", "servo", "airsim", "worlds"];
+pub const TRAINER_KEYS: [&str; 5] = ["seed", "agent", "train", "servo", "airsim"];
 
 /// The env-relevant part of a run config. Defaults are the run config's.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
-    /// World name (`simple`, `hallway`, `tiny`) or path to a world file.
+    /// World name (`simple`, `hallway`, `tiny`), path to a world file, or
+    /// `generated`: the generated world of each episode's seed, drawn from
+    /// `[worlds]` as `skyfollow train` draws it.
     pub world: String,
+    /// `[worlds]`: the world seeds and generator ranges of `generated`.
+    pub worlds: WorldsConfig,
     pub sim: SimConfig,
     pub task: TaskConfig,
     pub detector: DetectorSection,
@@ -37,13 +40,13 @@ pub struct EnvConfig {
     train: Option<toml::Value>,
     servo: Option<toml::Value>,
     airsim: Option<toml::Value>,
-    worlds: Option<toml::Value>,
 }
 
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
             world: "simple".into(),
+            worlds: WorldsConfig::default(),
             sim: SimConfig::default(),
             task: TaskConfig::default(),
             detector: DetectorSection::default(),
@@ -52,7 +55,6 @@ impl Default for EnvConfig {
             train: None,
             servo: None,
             airsim: None,
-            worlds: None,
         }
     }
 }
@@ -109,13 +111,9 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
 /// The Rust env of `cfg`, built as `skyfollow train` builds it for the
 /// embedded backend (crates/train/src/setup.rs).
 pub fn build_env(cfg: &EnvConfig) -> Result<RustEnv, String> {
-    if cfg.world == "generated" {
-        return Err("bad value for `world`: \"generated\" (a new world per episode) is not \
-                    available from Python yet: pass a world file written by \
-                    `skyfollow worlds generate`"
-            .into());
-    }
-    let sim = EmbeddedSim::load(&cfg.world, cfg.sim.clone())
+    let source = WorldSource::from_spec(&cfg.world, &cfg.worlds)
+        .map_err(|e| format!("world {:?}: {e}", cfg.world))?;
+    let sim = EmbeddedSim::from_source(source, cfg.sim.clone())
         .map_err(|e| format!("world {:?}: {e}", cfg.world))?;
     let detector =
         GroundTruthDetector::new(cfg.detector.ground_truth.clone()).map_err(|e| e.to_string())?;

@@ -127,7 +127,7 @@ fn load_config(
         if let Some(k) = over.keys().find(|k| TRAINER_KEYS.contains(&k.as_str())) {
             return Err(value_error(format!(
                 "config key `{k}` configures skyfollow's trainer, not the env \
-                 (the env reads `world`, `sim`, `task` and `detector`)"
+                 (the env reads `world`, `worlds`, `sim`, `task` and `detector`)"
             )));
         }
         merge(&mut tree, over);

@@ -38,7 +38,9 @@ def rust_episode(world, seed, steps):
     return [json.loads(line) for line in out.splitlines()]
 
 
-@pytest.mark.parametrize("world, seed", [("hallway", 5), ("simple", 123456789)])
+@pytest.mark.parametrize(
+    "world, seed", [("hallway", 5), ("simple", 123456789), ("generated", 42)]
+)
 def test_python_episode_equals_rust_episode(world, seed):
     want = rust_episode(world, seed, 200)
     env = skyfollow.SkyfollowEnv(world=world)
