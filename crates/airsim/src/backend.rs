@@ -13,110 +13,17 @@
 //! start), and the collision flag, which AirSim only clears on `reset`, is
 //! compared by time stamp.
 
-use crate::client::{AirSimClient, ClientConfig};
+use crate::client::AirSimClient;
+use crate::config::AirSimConfig;
 use crate::palette;
 use crate::rpc::RpcError;
 use crate::types::{drivetrain, image_type, ImageRequest, ImageResponse, YawMode};
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 use skyfollow_sim::{
     CameraSpec, CollisionState, Frame, Image, ImageType, Pose, SimError, SimResult, Simulator,
     VehicleState, VelocityCommand,
 };
 use std::time::{Duration, Instant};
-
-/// The `[airsim]` section of a config file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AirSimConfig {
-    /// Server `HOST:PORT`. Default `127.0.0.1:41451` (AirSim's).
-    pub addr: String,
-    /// Vehicle name sent with vehicle calls. Default `""` (the default vehicle).
-    pub vehicle_name: String,
-    /// Camera to render through. Default `"0"` (AirSim's front camera).
-    pub camera_name: String,
-    /// Wildcard (`*`, `?`) naming the person among the scene objects; the
-    /// first match in name order is followed. Default `Person*`.
-    pub person_pattern: String,
-    /// Scene object whose world pose is the vehicle's (AirSim reports vehicle
-    /// poses relative to the start point, objects in world coordinates).
-    /// Default `SimpleFlight`, as `skyfollow serve` names it; if no such
-    /// object exists the start point is taken as the world origin.
-    pub vehicle_object: String,
-    /// Pause the world and step it with `simContinueForTime` (default true).
-    /// With false, moves run in real time and `apply` waits for each.
-    pub lock_step: bool,
-    /// Radius of AirSim's detection filter for `airsim-detections`, metres
-    /// (default 200).
-    pub detection_radius_m: f64,
-    /// Seconds to wait for a TCP connection (default 5).
-    pub connect_timeout_s: f64,
-    /// Seconds to wait for any answer (default 60).
-    pub call_timeout_s: f64,
-    /// Connection attempts, the first included (default 5).
-    pub connect_attempts: u32,
-    /// Back-off before the second attempt, seconds, doubling (default 0.2).
-    pub backoff_s: f64,
-}
-
-impl Default for AirSimConfig {
-    fn default() -> Self {
-        let c = ClientConfig::default();
-        Self {
-            addr: c.addr,
-            vehicle_name: c.vehicle_name,
-            camera_name: "0".into(),
-            person_pattern: "Person*".into(),
-            vehicle_object: crate::server::VEHICLE_NAME.into(),
-            lock_step: true,
-            detection_radius_m: 200.0,
-            connect_timeout_s: c.connect_timeout_s,
-            call_timeout_s: c.call_timeout_s,
-            connect_attempts: c.connect_attempts,
-            backoff_s: c.backoff_s,
-        }
-    }
-}
-
-impl AirSimConfig {
-    /// The default config for the server at `addr` (`--airsim-addr`).
-    pub fn at(addr: &str) -> Self {
-        Self {
-            addr: addr.to_string(),
-            ..Self::default()
-        }
-    }
-
-    /// The [`ClientConfig`] these settings contain (address, vehicle, timeouts,
-    /// retries) for an [`AirSimClient`](crate::AirSimClient).
-    pub fn client_config(&self) -> ClientConfig {
-        ClientConfig {
-            addr: self.addr.clone(),
-            vehicle_name: self.vehicle_name.clone(),
-            connect_timeout_s: self.connect_timeout_s,
-            call_timeout_s: self.call_timeout_s,
-            connect_attempts: self.connect_attempts,
-            backoff_s: self.backoff_s,
-        }
-    }
-
-    /// Checks every value; the error names the key and what was expected.
-    pub fn validate(&self) -> Result<(), String> {
-        self.client_config().validate()?;
-        if !(self.detection_radius_m.is_finite() && self.detection_radius_m > 0.0) {
-            return Err(format!(
-                "airsim.detection_radius_m = {}: expected a positive distance in metres",
-                self.detection_radius_m
-            ));
-        }
-        if self.person_pattern.is_empty() {
-            return Err(
-                "airsim.person_pattern is empty: expected a wildcard such as \"Person*\"".into(),
-            );
-        }
-        Ok(())
-    }
-}
 
 /// A wildcard (`*`, `?`) as an anchored regular expression, for
 /// `simListSceneObjects`.
@@ -162,7 +69,7 @@ impl AirSimSim {
     pub fn connect(cfg: &AirSimConfig) -> SimResult<AirSimSim> {
         cfg.validate().map_err(SimError::Backend)?;
         let err = backend(&cfg.addr);
-        let mut client = AirSimClient::connect(cfg.client_config()).map_err(&err)?;
+        let mut client = AirSimClient::connect(cfg.clone()).map_err(&err)?;
         client.confirm_connection().map_err(&err)?;
         let skyfollow = match client.skyfollow_version() {
             Ok(_) => true,
@@ -553,45 +460,6 @@ impl Simulator for AirSimSim {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn config_reads_from_toml_with_documented_defaults() {
-        #[derive(Deserialize)]
-        struct File {
-            airsim: AirSimConfig,
-        }
-        let f: File =
-            toml::from_str("[airsim]\naddr = \"127.0.0.1:4000\"\nperson_pattern = \"Woman?\"\n")
-                .unwrap();
-        assert_eq!(f.airsim.addr, "127.0.0.1:4000");
-        assert_eq!(f.airsim.person_pattern, "Woman?");
-        assert_eq!(f.airsim.camera_name, "0");
-        assert!(f.airsim.lock_step);
-        let def = AirSimConfig::default();
-        assert_eq!(def.addr, "127.0.0.1:41451");
-        assert_eq!(def.person_pattern, "Person*");
-        let e = toml::from_str::<File>("[airsim]\nadress = \"x\"\n")
-            .err()
-            .unwrap()
-            .to_string();
-        assert!(e.contains("unknown field `adress`"), "{e}");
-        let bad = AirSimConfig {
-            call_timeout_s: 0.0,
-            ..def.clone()
-        };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .contains("airsim.call_timeout_s = 0"));
-        let bad = AirSimConfig {
-            detection_radius_m: -1.0,
-            ..def
-        };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .contains("airsim.detection_radius_m = -1"));
-    }
 
     #[test]
     fn wildcards_become_anchored_regexes() {

@@ -2,6 +2,7 @@
 //! with the wire names and argument order of the official Python client
 //! (airsim 1.8.1).
 
+use crate::config::AirSimConfig;
 use crate::rpc::{from_value, to_value, Connection, Limits, Message, RpcError};
 use crate::types::*;
 use rmpv::Value;
@@ -9,64 +10,6 @@ use serde::de::DeserializeOwned;
 use std::collections::{HashMap, HashSet};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::time::Duration;
-
-/// How to reach the server. Defaults match AirSim's.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ClientConfig {
-    /// `HOST:PORT`. Default `127.0.0.1:41451`, AirSim's port.
-    pub addr: String,
-    /// Vehicle name sent with vehicle calls. Default `""`: the server's
-    /// default vehicle, as in the Python client.
-    pub vehicle_name: String,
-    /// Seconds to wait for a TCP connection. Default 5.
-    pub connect_timeout_s: f64,
-    /// Seconds to wait for any one answer. Default 60 (a `takeoff` in a real
-    /// AirSim takes several seconds; images of big cameras take a while).
-    pub call_timeout_s: f64,
-    /// Connection attempts before giving up, the first included. Default 5.
-    pub connect_attempts: u32,
-    /// Wait before the second attempt, seconds; doubles each time. Default 0.2.
-    pub backoff_s: f64,
-}
-
-impl Default for ClientConfig {
-    fn default() -> Self {
-        Self {
-            addr: "127.0.0.1:41451".into(),
-            vehicle_name: String::new(),
-            connect_timeout_s: 5.0,
-            call_timeout_s: 60.0,
-            connect_attempts: 5,
-            backoff_s: 0.2,
-        }
-    }
-}
-
-impl ClientConfig {
-    /// Checks the values a user may have typed.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("connect_timeout_s", self.connect_timeout_s),
-            ("call_timeout_s", self.call_timeout_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "airsim.{name} = {v}: expected a positive number of seconds"
-                ));
-            }
-        }
-        if !(self.backoff_s.is_finite() && self.backoff_s >= 0.0) {
-            return Err(format!(
-                "airsim.backoff_s = {}: expected seconds >= 0",
-                self.backoff_s
-            ));
-        }
-        if self.connect_attempts == 0 {
-            return Err("airsim.connect_attempts = 0: expected at least 1".into());
-        }
-        Ok(())
-    }
-}
 
 /// AirSim's velocity moves; all take `(v0, v1, v2, duration, drivetrain,
 /// yaw_mode, vehicle_name)`.
@@ -107,7 +50,7 @@ pub struct Pending {
 /// back-off); calls are never silently repeated, because moves are not
 /// idempotent.
 pub struct AirSimClient {
-    cfg: ClientConfig,
+    cfg: AirSimConfig,
     addr: SocketAddr,
     conn: Option<Connection>,
     next_id: u32,
@@ -127,9 +70,9 @@ fn secs(s: f64) -> Duration {
 }
 
 impl AirSimClient {
-    /// Connects (with retries and back-off). The error names the address and
-    /// says what to do when nothing listens.
-    pub fn connect(cfg: ClientConfig) -> Result<AirSimClient, RpcError> {
+    /// Connects to `cfg.addr` (with `cfg`'s timeouts, retries and back-off).
+    /// The error names the address and says what to do when nothing listens.
+    pub fn connect(cfg: AirSimConfig) -> Result<AirSimClient, RpcError> {
         cfg.validate().map_err(|m| RpcError::Io {
             context: "airsim client configuration".into(),
             cause: std::io::Error::new(std::io::ErrorKind::InvalidInput, m),
@@ -148,7 +91,7 @@ impl AirSimClient {
     }
 
     /// The settings this client was connected with.
-    pub fn config(&self) -> &ClientConfig {
+    pub fn config(&self) -> &AirSimConfig {
         &self.cfg
     }
 

@@ -2,8 +2,8 @@
 //! (`simGetDetections` with a mesh-name filter), for AirSim worlds where the
 //! segmentation colours of the person are not known.
 
-use crate::backend::AirSimConfig;
 use crate::client::AirSimClient;
+use crate::config::AirSimConfig;
 use crate::types::image_type;
 use skyfollow_sim::{Frame, ImageType};
 use skyfollow_task::{DetectError, Detection, Detector};
@@ -23,7 +23,7 @@ impl AirSimDetector {
     pub fn connect(cfg: &AirSimConfig) -> Result<AirSimDetector, DetectError> {
         cfg.validate().map_err(DetectError::Other)?;
         let err = |e| DetectError::Other(format!("airsim-detections at {}: {e}", cfg.addr));
-        let mut client = AirSimClient::connect(cfg.client_config()).map_err(err)?;
+        let mut client = AirSimClient::connect(cfg.clone()).map_err(err)?;
         let cam = cfg.camera_name.as_str();
         let t = image_type::SCENE;
         client.sim_clear_detection_mesh_names(cam, t).map_err(err)?;

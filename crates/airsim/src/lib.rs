@@ -30,14 +30,16 @@
 
 pub mod backend;
 pub mod client;
+pub mod config;
 pub mod detector;
 pub mod palette;
 pub mod rpc;
 pub mod server;
 pub mod types;
 
-pub use backend::{AirSimConfig, AirSimSim};
-pub use client::{AirSimClient, ClientConfig};
+pub use backend::AirSimSim;
+pub use client::AirSimClient;
+pub use config::AirSimConfig;
 pub use detector::AirSimDetector;
 pub use server::{Server, ServerHandle};
 

@@ -10,7 +10,7 @@
 
 use rmpv::Value;
 use skyfollow_airsim::rpc::{Decoder, Limits, Message};
-use skyfollow_airsim::{AirSimClient, AirSimConfig, AirSimSim, ClientConfig, Server};
+use skyfollow_airsim::{AirSimClient, AirSimConfig, AirSimSim, Server};
 use skyfollow_sim::{EmbeddedSim, ImageType, SimConfig};
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -62,14 +62,17 @@ fn fake(serve: impl FnOnce(TcpStream, Decoder) + Send + 'static) -> String {
     addr
 }
 
-fn client(addr: &str) -> AirSimClient {
-    AirSimClient::connect(ClientConfig {
-        addr: addr.to_string(),
+/// The config for `addr` that gives up fast: one attempt, [`TIMEOUT`].
+fn quick(addr: &str) -> AirSimConfig {
+    AirSimConfig {
         call_timeout_s: TIMEOUT,
         connect_attempts: 1,
-        ..Default::default()
-    })
-    .unwrap()
+        ..AirSimConfig::at(addr)
+    }
+}
+
+fn client(addr: &str) -> AirSimClient {
+    AirSimClient::connect(quick(addr)).unwrap()
 }
 
 /// Runs `call`, checks it failed within the timeout (plus slack for a
@@ -187,11 +190,7 @@ fn the_backend_refuses_a_server_that_answers_nonsense_at_connect() {
             }
         }
     });
-    let cfg = AirSimConfig {
-        call_timeout_s: TIMEOUT,
-        connect_attempts: 1,
-        ..AirSimConfig::at(&addr)
-    };
+    let cfg = quick(&addr);
     let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
     assert!(e.contains(&addr) && e.contains("`ping`"), "{e}");
 }
@@ -271,11 +270,7 @@ fn the_backend_refuses_images_of_another_size_than_the_camera() {
             .collect(),
     )]);
     let addr = lying_proxy(h.local_addr().to_string(), "simGetImages", lie);
-    let cfg = AirSimConfig {
-        call_timeout_s: TIMEOUT,
-        connect_attempts: 1,
-        ..AirSimConfig::at(&addr)
-    };
+    let cfg = quick(&addr);
     // The camera is learnt from the first image at connect.
     let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
     assert!(

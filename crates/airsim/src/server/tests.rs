@@ -1,7 +1,8 @@
 //! The client against a served embedded world on 127.0.0.1 (ephemeral port).
 
 use super::*;
-use crate::client::{AirSimClient, ClientConfig};
+use crate::client::AirSimClient;
+use crate::config::AirSimConfig;
 use crate::types::*;
 use skyfollow_sim::SimConfig;
 use std::io::{Read, Write};
@@ -14,7 +15,7 @@ pub(crate) fn serve(world: &str, seed: u64) -> ServerHandle {
 }
 
 fn client(h: &ServerHandle) -> AirSimClient {
-    let cfg = ClientConfig {
+    let cfg = AirSimConfig {
         addr: h.local_addr().to_string(),
         call_timeout_s: 10.0,
         ..Default::default()
@@ -481,7 +482,7 @@ fn nothing_listening_is_a_clear_error() {
         .local_addr()
         .unwrap()
         .port();
-    let cfg = ClientConfig {
+    let cfg = AirSimConfig {
         addr: format!("127.0.0.1:{port}"),
         connect_attempts: 2,
         backoff_s: 0.01,
@@ -499,7 +500,7 @@ fn nothing_listening_is_a_clear_error() {
         e.contains("connection refused; start one or run `skyfollow serve`"),
         "{e}"
     );
-    let e = AirSimClient::connect(ClientConfig {
+    let e = AirSimClient::connect(AirSimConfig {
         addr: "nonsense".into(),
         ..Default::default()
     })
@@ -659,7 +660,7 @@ fn capture_fuzz_seeds() {
         let sim = EmbeddedSim::load("tiny", config).unwrap();
         let h = Server::bind(sim, 1, "127.0.0.1:0").unwrap().spawn();
         let rec = record(&h);
-        let mut c = AirSimClient::connect(ClientConfig {
+        let mut c = AirSimClient::connect(AirSimConfig {
             addr: rec.addr.to_string(),
             ..Default::default()
         })
