@@ -1,16 +1,11 @@
 //! Detection boxes drawn into an image, with a `class score` label, so a
 //! person can check a detector on a picture (`skyfollow detect --out-dir`)
-//! or follow it in a recording. Drawing and the bitmap font come from
-//! `embedded-graphics`.
+//! or follow it in a recording. Drawn with the crate's one raster stack:
+//! [`crate::draw`]'s rectangles and [`crate::text`]'s embedded font.
 
-use embedded_graphics::mono_font::ascii::{FONT_10X20, FONT_6X10};
-use embedded_graphics::mono_font::MonoTextStyle;
-use embedded_graphics::pixelcolor::Rgb888;
-use embedded_graphics::prelude::*;
-use embedded_graphics::primitives::{
-    PrimitiveStyle, PrimitiveStyleBuilder, Rectangle, StrokeAlignment,
-};
-use embedded_graphics::text::{Baseline, Text};
+use crate::draw::rect;
+use crate::text::{draw_text, line_height, text_width};
+use image::{Rgb, RgbImage};
 use skyfollow_sim::Image;
 use skyfollow_task::detector::Detection;
 
@@ -18,93 +13,67 @@ use skyfollow_task::detector::Detection;
 /// sky and indoor scenes alike.
 pub const BOX_COLOUR: [u8; 3] = [0, 230, 64];
 
-/// An RGB(A) [`Image`] as an `embedded-graphics` canvas; pixels outside the
-/// image are dropped, alpha is left alone.
-struct Canvas<'a>(&'a mut Image<u8>);
-
-impl OriginDimensions for Canvas<'_> {
-    fn size(&self) -> Size {
-        Size::new(self.0.width as u32, self.0.height as u32)
-    }
-}
-
-impl DrawTarget for Canvas<'_> {
-    type Color = Rgb888;
-    type Error = core::convert::Infallible;
-
-    fn draw_iter<I: IntoIterator<Item = Pixel<Rgb888>>>(
-        &mut self,
-        pixels: I,
-    ) -> Result<(), Self::Error> {
-        let (w, h, ch) = (self.0.width, self.0.height, self.0.channels);
-        for Pixel(p, c) in pixels {
-            if p.x >= 0 && p.y >= 0 && (p.x as usize) < w && (p.y as usize) < h {
-                let i = (p.y as usize * w + p.x as usize) * ch;
-                self.0.data[i..i + 3].copy_from_slice(&[c.r(), c.g(), c.b()]);
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Draws each detection's box (normalised coordinates) and a `class 0.99`
 /// label above it (inside when there is no room above). Line width and font
 /// grow with the image so that both stay legible. `img` must have 3 or 4
-/// channels; other images are left unchanged.
+/// channels; other images are left unchanged (alpha is left alone).
 pub fn draw_detections(img: &mut Image<u8>, detections: &[Detection]) {
     if img.channels < 3 || img.width == 0 || img.height == 0 {
         return;
     }
-    let (w, h) = (img.width as f32, img.height as f32);
-    let short = img.width.min(img.height);
-    let thickness = (short / 150).clamp(2, 8) as u32;
-    let font = if short >= 240 {
-        &FONT_10X20
-    } else {
-        &FONT_6X10
-    };
-    let colour = Rgb888::new(BOX_COLOUR[0], BOX_COLOUR[1], BOX_COLOUR[2]);
-    let mut canvas = Canvas(img);
-    for d in detections {
-        let [x0, y0, x1, y1] = d.bbox;
-        let left = (x0.clamp(0.0, 1.0) * w).round() as i32;
-        let top = (y0.clamp(0.0, 1.0) * h).round() as i32;
-        let right = (x1.clamp(0.0, 1.0) * w).round() as i32;
-        let bottom = (y1.clamp(0.0, 1.0) * h).round() as i32;
-        let size = Size::new((right - left).max(1) as u32, (bottom - top).max(1) as u32);
-        let _ = Rectangle::new(Point::new(left, top), size)
-            .into_styled(
-                PrimitiveStyleBuilder::new()
-                    .stroke_color(colour)
-                    .stroke_width(thickness)
-                    .stroke_alignment(StrokeAlignment::Inside)
-                    .build(),
-            )
-            .draw(&mut canvas);
-
-        let label = format!("{} {:.2}", d.class, d.score);
-        let glyph = font.character_size;
-        let pad = 2;
-        let label_w = glyph.width * label.len() as u32 + 2 * pad;
-        let label_h = glyph.height + 2 * pad;
-        let label_top = if top >= label_h as i32 {
-            top - label_h as i32
-        } else {
-            top
-        };
-        let _ = Rectangle::new(Point::new(left, label_top), Size::new(label_w, label_h))
-            .into_styled(PrimitiveStyle::with_fill(colour))
-            .draw(&mut canvas);
-        let _ = Text::with_baseline(
-            &label,
-            Point::new(left + pad as i32, label_top + pad as i32),
-            MonoTextStyle::new(font, Rgb888::BLACK),
-            Baseline::Top,
-        )
-        .draw(&mut canvas);
+    let ch = img.channels;
+    let mut rgb = RgbImage::from_fn(img.width as u32, img.height as u32, |x, y| {
+        let i = (y as usize * img.width + x as usize) * ch;
+        Rgb([img.data[i], img.data[i + 1], img.data[i + 2]])
+    });
+    draw_on(&mut rgb, detections);
+    for (p, px) in img.data.chunks_exact_mut(ch).zip(rgb.pixels()) {
+        p[..3].copy_from_slice(&px.0);
     }
 }
 
+/// [`draw_detections`] on an RGB picture.
+fn draw_on(img: &mut RgbImage, detections: &[Detection]) {
+    let (w, h) = (img.width() as f32, img.height() as f32);
+    let short = img.width().min(img.height());
+    let thickness = (short / 150).clamp(2, 8) as f32;
+    // Pixels per em: a label line about 20 pixels tall on large images, 11
+    // on small ones.
+    let size = if short >= 240 { 17.0 } else { 9.5 };
+    let colour = Rgb(BOX_COLOUR);
+    for d in detections {
+        let [x0, y0, x1, y1] = d.bbox;
+        let left = (x0.clamp(0.0, 1.0) * w).round();
+        let top = (y0.clamp(0.0, 1.0) * h).round();
+        let right = (x1.clamp(0.0, 1.0) * w).round().max(left + 1.0);
+        let bottom = (y1.clamp(0.0, 1.0) * h).round().max(top + 1.0);
+        // The outline, `thickness` pixels inside the box.
+        let t = thickness;
+        rect(img, (left, top), (right, top + t), colour);
+        rect(img, (left, bottom - t), (right, bottom), colour);
+        rect(img, (left, top), (left + t, bottom), colour);
+        rect(img, (right - t, top), (right, bottom), colour);
+
+        let label = format!("{} {:.2}", d.class, d.score);
+        let pad = 2.0;
+        let label_w = text_width(&label, size) as f32 + 2.0 * pad;
+        let label_h = line_height(size) as f32 + 2.0 * pad;
+        let label_top = if top >= label_h { top - label_h } else { top };
+        rect(
+            img,
+            (left, label_top),
+            (left + label_w, label_top + label_h),
+            colour,
+        );
+        draw_text(
+            img,
+            ((left + pad) as i32, (label_top + pad) as i32),
+            size,
+            Rgb([0, 0, 0]),
+            &label,
+        );
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,8 +6,11 @@
 //!
 //! [`curves`] plots learning curves (the article's Figure 9) to PNG and SVG;
 //! [`record`] renders episode frames and writes them as a GIF (Figures
-//! 10-11), [`episode`] collects them from a live `FollowEnv`; [`text`]
-//! draws with an embedded font, so no system fonts are needed.
+//! 10-11), [`episode`] collects them from a live `FollowEnv`.
+//!
+//! Everything is drawn with one raster stack on `image::RgbImage`:
+//! [`draw`]'s clipped lines, discs and rectangles, and [`text`]'s embedded
+//! font (so no system fonts are needed).
 //!
 //! - [`image_io`]: PNG/JPEG files to and from the simulator's [`skyfollow_sim::Image`].
 //! - [`annotate`]: detection boxes and labels drawn into an image.
