@@ -203,18 +203,22 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
         let (mut c_in, mut s_out) = (client.try_clone().unwrap(), server.try_clone().unwrap());
         let ids = std::sync::Arc::new(std::sync::Mutex::new(std::collections::HashMap::new()));
         let seen = ids.clone();
-        // Client to server: note each request's method, pass the bytes on.
+        // Client to server: note each request's method, then pass the bytes
+        // on (in that order: the answer may come back before a later note).
         std::thread::spawn(move || {
             c_in.set_read_timeout(Some(SERVER_LIFE)).unwrap();
             let mut buf = [0u8; 65536];
             while let Ok(n) = c_in.read(&mut buf) {
-                if n == 0 || s_out.write_all(&buf[..n]).is_err() {
+                if n == 0 {
                     break;
                 }
                 from_client.feed(&buf[..n]);
                 while let Ok(Some(Message::Request { id, method, .. })) = from_client.next_message()
                 {
                     seen.lock().unwrap().insert(id, method);
+                }
+                if s_out.write_all(&buf[..n]).is_err() {
+                    break;
                 }
             }
         });
