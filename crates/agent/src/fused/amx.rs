@@ -570,8 +570,7 @@ mod tests {
 
     #[test]
     fn gathered_operand_matches_the_dense_one() {
-        if !available() {
-            eprintln!("no AMX-BF16 here: skipped");
+        if !crate::tests::fused::amx_here() {
             return;
         }
         // x holds small integers (exact in bf16); G[p, j] = x[depth[p] + col[j]].
@@ -621,8 +620,7 @@ mod tests {
 
     #[test]
     fn amx_matches_f32_on_every_layout() {
-        if !available() {
-            eprintln!("no AMX-BF16 here: skipped");
+        if !crate::tests::fused::amx_here() {
             return;
         }
         let (m, n, k) = (37, 45, 70);

@@ -387,7 +387,7 @@ fn bf16_against_f32(
 /// Whether the AMX-BF16 tests can run here. Without AMX they are skipped,
 /// unless `SKYFOLLOW_REQUIRE_AMX=1` (CI sets it where the CPU has AMX), which
 /// makes a missing AMX unit a failure instead of a silent pass.
-fn amx_here() -> bool {
+pub(crate) fn amx_here() -> bool {
     if crate::fused::amx::available() {
         return true;
     }

@@ -3,7 +3,7 @@
 mod agent;
 mod conv;
 mod explore;
-mod fused;
+pub(crate) mod fused;
 mod learner;
 mod replay;
 
