@@ -138,10 +138,10 @@ impl<'de> Deserialize<'de> for LearnerChoice {
             "candle" => Ok(LearnerChoice::Candle),
             "fused" => Ok(LearnerChoice::Fused),
             "fast" => Err(serde::de::Error::custom(format!(
-                "agent.learner (formerly agent.conv) = \"fast\": the fast learner was retired; expected one of {expected}"
+                "bad value for `agent.learner` (formerly `agent.conv`): \"fast\": the fast learner was retired; expected one of {expected}"
             ))),
             _ => Err(serde::de::Error::custom(format!(
-                "agent.learner = {s:?}: expected one of {expected}"
+                "bad value for `agent.learner`: {s:?}: expected one of {expected}"
             ))),
         }
     }
@@ -211,15 +211,21 @@ impl Default for ExplorationConfig {
     }
 }
 
+/// The error for a value of `key` that cannot work: "bad value for `key`:
+/// VALUE: expected WHAT", the pattern of every config check.
+fn bad(key: &str, value: String, expected: &str) -> Result<(), crate::AgentError> {
+    Err(crate::AgentError::Config(format!(
+        "bad value for `{key}`: {value}: expected {expected}"
+    )))
+}
+
 impl AgentConfig {
     /// Checks ranges, naming the bad value and what was expected.
     // `!(x > 0.0)` on purpose: NaN fails it, as it must.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), crate::AgentError> {
         let bad = |name: &str, value: String, expected: &str| {
-            Err(crate::AgentError::Config(format!(
-                "agent.{name} = {value}: expected {expected}"
-            )))
+            bad(&format!("agent.{name}"), value, expected)
         };
         if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
             return bad(
@@ -307,7 +313,7 @@ impl AgentConfig {
         let need = (self.buffer_size as u64).saturating_mul(per);
         if need > MAX_REPLAY_BYTES {
             return Err(crate::AgentError::Config(format!(
-                "agent.buffer_size = {}: expected at most {} frames of {frame_len} bytes ({:.1} GiB full, over the limit of {} GiB)",
+                "bad value for `agent.buffer_size`: {}: expected at most {} frames of {frame_len} bytes ({:.1} GiB full, over the limit of {} GiB)",
                 self.buffer_size,
                 MAX_REPLAY_BYTES / per,
                 need as f64 / (1u64 << 30) as f64,
@@ -324,9 +330,7 @@ impl ExplorationConfig {
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), crate::AgentError> {
         let bad = |name: &str, value: String, expected: &str| {
-            Err(crate::AgentError::Config(format!(
-                "agent.exploration.{name} = {value}: expected {expected}"
-            )))
+            bad(&format!("agent.exploration.{name}"), value, expected)
         };
         if !crate::explore::STRATEGIES.contains(&self.strategy.as_str()) {
             return bad(

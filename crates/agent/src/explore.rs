@@ -113,7 +113,7 @@ pub fn from_config(
         }),
         other => {
             return Err(AgentError::Config(format!(
-                "agent.exploration.strategy = {other:?}: expected one of {}",
+                "bad value for `agent.exploration.strategy`: {other:?}: expected one of {}",
                 STRATEGIES.join(", ")
             )))
         }

@@ -78,28 +78,28 @@ impl AirSimConfig {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
-                    "airsim.{name} = {v}: expected a positive number of seconds"
+                    "bad value for `airsim.{name}`: {v}: expected a positive number of seconds"
                 ));
             }
         }
         if !(self.backoff_s.is_finite() && self.backoff_s >= 0.0) {
             return Err(format!(
-                "airsim.backoff_s = {}: expected seconds >= 0",
+                "bad value for `airsim.backoff_s`: {}: expected seconds >= 0",
                 self.backoff_s
             ));
         }
         if self.connect_attempts == 0 {
-            return Err("airsim.connect_attempts = 0: expected at least 1".into());
+            return Err("bad value for `airsim.connect_attempts`: 0: expected at least 1".into());
         }
         if !(self.detection_radius_m.is_finite() && self.detection_radius_m > 0.0) {
             return Err(format!(
-                "airsim.detection_radius_m = {}: expected a positive distance in metres",
+                "bad value for `airsim.detection_radius_m`: {}: expected a positive distance in metres",
                 self.detection_radius_m
             ));
         }
         if self.person_pattern.is_empty() {
             return Err(
-                "airsim.person_pattern is empty: expected a wildcard such as \"Person*\"".into(),
+                "bad value for `airsim.person_pattern`: \"\": expected a wildcard such as \"Person*\"".into(),
             );
         }
         Ok(())
@@ -139,29 +139,20 @@ mod tests {
                 .to_string();
             assert!(e.contains(&format!("unknown field `{key}`")), "{e}");
         }
-        let bad = AirSimConfig {
-            call_timeout_s: 0.0,
-            ..def.clone()
-        };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .contains("airsim.call_timeout_s = 0"));
-        let bad = AirSimConfig {
-            connect_attempts: 0,
-            ..def.clone()
-        };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .contains("airsim.connect_attempts = 0"));
-        let bad = AirSimConfig {
-            detection_radius_m: -1.0,
-            ..def
-        };
-        assert!(bad
-            .validate()
-            .unwrap_err()
-            .contains("airsim.detection_radius_m = -1"));
+        let bad: [(fn(&mut AirSimConfig), &str); 4] = [
+            (|c| c.call_timeout_s = 0.0, "call_timeout_s`: 0"),
+            (|c| c.connect_attempts = 0, "connect_attempts`: 0"),
+            (|c| c.detection_radius_m = -1.0, "detection_radius_m`: -1"),
+            (|c| c.person_pattern.clear(), "person_pattern`: \"\""),
+        ];
+        for (spoil, want) in bad {
+            let mut c = def.clone();
+            spoil(&mut c);
+            let e = c.validate().unwrap_err();
+            assert!(
+                e.contains(&format!("bad value for `airsim.{want}: expected")),
+                "{e}"
+            );
+        }
     }
 }

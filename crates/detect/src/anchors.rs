@@ -67,25 +67,25 @@ impl AnchorConfig {
     pub fn validate(&self) -> Result<(), String> {
         if self.feature_maps.is_empty() || self.feature_maps.contains(&0) {
             return Err(format!(
-                "anchors.feature_maps = {:?}: expected a non-empty list of positive sizes",
+                "bad value for `anchors.feature_maps`: {:?}: expected a non-empty list of positive sizes",
                 self.feature_maps
             ));
         }
         if !(self.min_scale > 0.0 && self.max_scale >= self.min_scale) {
             return Err(format!(
-                "anchors.min_scale = {}, anchors.max_scale = {}: expected 0 < min_scale <= max_scale",
+                "bad value for `anchors.min_scale`/`anchors.max_scale`: {}/{}: expected 0 < min_scale <= max_scale",
                 self.min_scale, self.max_scale
             ));
         }
         if self.aspect_ratios.is_empty() || self.aspect_ratios.iter().any(|a| !(*a > 0.0)) {
             return Err(format!(
-                "anchors.aspect_ratios = {:?}: expected a non-empty list of positive ratios",
+                "bad value for `anchors.aspect_ratios`: {:?}: expected a non-empty list of positive ratios",
                 self.aspect_ratios
             ));
         }
         if !(self.interpolated_scale_aspect_ratio >= 0.0) {
             return Err(format!(
-                "anchors.interpolated_scale_aspect_ratio = {}: expected >= 0 (0 disables it)",
+                "bad value for `anchors.interpolated_scale_aspect_ratio`: {}: expected >= 0 (0 disables it)",
                 self.interpolated_scale_aspect_ratio
             ));
         }

@@ -110,37 +110,37 @@ impl SsdliteConfig {
     pub fn validate(&self) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.score_threshold) {
             return Err(format!(
-                "score_threshold = {}: expected a value in [0, 1]",
+                "bad value for `score_threshold`: {}: expected a value in [0, 1]",
                 self.score_threshold
             ));
         }
         if !(0.0..=1.0).contains(&self.iou_threshold) {
             return Err(format!(
-                "iou_threshold = {}: expected a value in [0, 1]",
+                "bad value for `iou_threshold`: {}: expected a value in [0, 1]",
                 self.iou_threshold
             ));
         }
         if self.max_detections == 0 {
-            return Err("max_detections = 0: expected at least 1".into());
+            return Err("bad value for `max_detections`: 0: expected at least 1".into());
         }
         if self.labels.is_empty() {
-            return Err("labels = []: expected the model's class names".into());
+            return Err("bad value for `labels`: []: expected the model's class names".into());
         }
         if let Some(c) = self.classes.iter().find(|c| !self.labels.contains(c)) {
             return Err(format!(
-                "classes contains {c:?}, which is not one of the model's labels {:?}",
+                "bad value for `classes`: {c:?}: expected one of the model's labels {:?}",
                 self.labels
             ));
         }
         if self.box_scale_factors.iter().any(|f| !(*f > 0.0)) {
             return Err(format!(
-                "box_scale_factors = {:?}: expected four positive numbers",
+                "bad value for `box_scale_factors`: {:?}: expected four positive numbers",
                 self.box_scale_factors
             ));
         }
         if self.graph.width == 0 || self.graph.height == 0 {
             return Err(format!(
-                "graph.width = {}, graph.height = {}: expected positive sizes",
+                "bad value for `graph.width`/`graph.height`: {}x{}: expected positive sizes",
                 self.graph.width, self.graph.height
             ));
         }
@@ -186,7 +186,7 @@ mod tests {
         assert!(bad
             .validate()
             .unwrap_err()
-            .contains("score_threshold = 1.5"));
+            .contains("bad value for `score_threshold`: 1.5"));
         let bad = SsdliteConfig {
             classes: vec!["cat".into()],
             ..Default::default()

@@ -109,6 +109,6 @@ mod tests {
             ..Default::default()
         };
         let err = message(&config, None);
-        assert!(err.contains("iou_threshold = -1"), "{err}");
+        assert!(err.contains("bad value for `iou_threshold`: -1"), "{err}");
     }
 }

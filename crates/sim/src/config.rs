@@ -85,19 +85,21 @@ impl SimConfig {
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("sim.{key}: expected a positive number, got {v}"));
+                return Err(format!(
+                    "bad value for `sim.{key}`: {v}: expected a positive number"
+                ));
             }
         }
         if self.fov_deg >= 179.0 {
             return Err(format!(
-                "sim.fov_deg: expected a field of view below 179 degrees, got {}",
+                "bad value for `sim.fov_deg`: {}: expected a field of view below 179 degrees",
                 self.fov_deg
             ));
         }
         for (key, v) in [("width", self.width), ("height", self.height)] {
             if v == 0 || v > MAX_IMAGE_SIDE {
                 return Err(format!(
-                    "sim.{key}: expected 1 to {MAX_IMAGE_SIDE} pixels, got {v}"
+                    "bad value for `sim.{key}`: {v}: expected 1 to {MAX_IMAGE_SIDE} pixels"
                 ));
             }
         }

@@ -193,19 +193,16 @@ impl TaskConfig {
             return Err(bad(
                 "task.control_period",
                 format!(
-                    "{} is not a positive number of seconds",
+                    "{}: expected a positive number of seconds",
                     self.control_period
                 ),
             ));
         }
         if self.max_steps == 0 {
-            return Err(bad(
-                "task.max_steps",
-                "0 steps: expected a positive step limit",
-            ));
+            return Err(bad("task.max_steps", "0: expected a positive step limit"));
         }
         if self.actions.is_empty() {
-            return Err(bad("task.actions", "empty: expected at least one action"));
+            return Err(bad("task.actions", "[]: expected at least one action"));
         }
         for (i, a) in self.actions.iter().enumerate() {
             for (k, v) in [

@@ -218,18 +218,12 @@ impl RunConfig {
 
     /// Checks the values serde cannot.
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.sim
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
+        self.sim.validate().map_err(anyhow::Error::msg)?;
         self.task.validate()?;
         self.worlds.validate()?;
-        self.agent
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        self.agent.validate()?;
         let o = &self.task.observation;
-        self.agent
-            .check_replay(o.width * o.height)
-            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        self.agent.check_replay(o.width * o.height)?;
         let t = &self.train;
         if t.total_steps == 0 {
             bail!("bad value for `train.total_steps`: 0: expected a positive number of steps");
@@ -263,9 +257,7 @@ impl RunConfig {
                 bail!("bad value for `train.{k}`: {v}: expected a fraction from 0 to 1");
             }
         }
-        self.airsim
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
+        self.airsim.validate().map_err(anyhow::Error::msg)?;
         let kinds = ["ground-truth", "ssdlite", "airsim-detections"];
         if !kinds.contains(&self.detector.kind.as_str()) {
             bail!(
@@ -281,6 +273,12 @@ impl RunConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The whole error (with its context chain) for a config that must be
+    /// refused.
+    fn refused(text: &str) -> String {
+        format!("{:#}", RunConfig::from_toml(text, "x.toml").unwrap_err())
+    }
 
     #[test]
     fn documented_defaults_equal_the_code_defaults() {
@@ -364,7 +362,8 @@ mod tests {
         }
         let e = format!("{:#}", load("[agent]\nlearner = \"gpu\"\n").unwrap_err());
         assert!(
-            e.contains("agent.learner = \"gpu\"") && e.contains("auto, candle, fused"),
+            e.contains("bad value for `agent.learner`: \"gpu\"")
+                && e.contains("auto, candle, fused"),
             "{e}"
         );
         // The resolved config names the key by its new name.
@@ -374,46 +373,63 @@ mod tests {
     }
 
     #[test]
+    fn every_section_refuses_a_value_in_one_pattern() {
+        // "bad value for `KEY`: VALUE: expected ...", whichever crate checks.
+        for (text, key, value) in [
+            ("[sim]\nphysics_hz = 0.0\n", "sim.physics_hz", "0"),
+            (
+                "[task]\ncontrol_period = -1.0\n",
+                "task.control_period",
+                "-1",
+            ),
+            ("[task]\nmax_steps = 0\n", "task.max_steps", "0"),
+            ("[worlds]\nseeds = [5, 2]\n", "worlds.seeds", "[5, 2]"),
+            ("[agent]\ngamma = 1.5\n", "agent.gamma", "1.5"),
+            (
+                "[agent.exploration]\nstrategy = \"x\"\n",
+                "agent.exploration.strategy",
+                "\"x\"",
+            ),
+            ("[train]\ntotal_steps = 0\n", "train.total_steps", "0"),
+            (
+                "[airsim]\nconnect_attempts = 0\n",
+                "airsim.connect_attempts",
+                "0",
+            ),
+            (
+                "[airsim]\ndetection_radius_m = -2.0\n",
+                "airsim.detection_radius_m",
+                "-2",
+            ),
+            ("[detector]\nkind = \"yolo\"\n", "detector.kind", "\"yolo\""),
+        ] {
+            let e = refused(text);
+            let want = format!("bad value for `{key}`: {value}: expected ");
+            assert!(e.contains(&want), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
     fn unknown_key_is_named() {
-        let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml")
-            .unwrap_err()
-            .to_string();
+        let e = refused("[task]\nmax_stepz = 3\n");
         assert!(e.contains("max_stepz") && e.contains("x.toml"), "{e}");
     }
 
     #[test]
     fn negative_step_limit_is_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[task]\nmax_steps = -5\n", "x.toml").unwrap_err()
-        );
+        let e = refused("[task]\nmax_steps = -5\n");
         assert!(e.contains("max_steps"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[task]\nmax_steps = 0\n", "x.toml").unwrap_err()
-        );
+        let e = refused("[task]\nmax_steps = 0\n");
         assert!(e.contains("task.max_steps"), "{e}");
     }
 
     #[test]
     fn unknown_action_field_and_non_finite_action_are_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
-                "x.toml"
-            )
-            .unwrap_err()
+        let e = refused(
+            "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
         );
         assert!(e.contains("roll"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[[task.actions]]\nforward = -1.0\nvertical = nan\nyaw_rate_deg = 0.0\n",
-                "x.toml"
-            )
-            .unwrap_err()
-        );
+        let e = refused("[[task.actions]]\nforward = -1.0\nvertical = nan\nyaw_rate_deg = 0.0\n");
         assert!(e.contains("task.actions[0].vertical"), "{e}");
     }
 
@@ -481,24 +497,10 @@ mod tests {
 
     #[test]
     fn bad_worlds_values_are_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n",
-                "x.toml"
-            )
-            .unwrap_err()
-        );
+        let e = refused("[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n");
         assert!(e.contains("worlds.generator.corridor_width"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[worlds]\nseeds = [5, 2]\n", "x.toml").unwrap_err()
-        );
+        let e = refused("[worlds]\nseeds = [5, 2]\n");
         assert!(e.contains("worlds.seeds"), "{e}");
-    }
-
-    fn refused(text: &str) -> String {
-        format!("{:#}", RunConfig::from_toml(text, "x.toml").unwrap_err())
     }
 
     #[test]
@@ -527,10 +529,7 @@ mod tests {
 
     #[test]
     fn unknown_detector_is_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[detector]\nkind = \"yolo\"\n", "x.toml").unwrap_err()
-        );
+        let e = refused("[detector]\nkind = \"yolo\"\n");
         assert!(e.contains("detector.kind") && e.contains("yolo"), "{e}");
     }
 }

@@ -250,7 +250,7 @@ fn checkpoint_of_another_shape_is_refused_and_bad_input_is_named() {
         ..cfg("epsilon")
     };
     let err = Agent::new(bad, SMALL, 4, 20, 3).err().unwrap().to_string();
-    assert!(err.contains("gamma = 1.5"), "{err}");
+    assert!(err.contains("bad value for `agent.gamma`: 1.5"), "{err}");
 }
 
 #[test]

@@ -31,7 +31,7 @@ use std::collections::BTreeMap;
 /// Why no world came out.
 #[derive(Debug, thiserror::Error)]
 pub enum GenerateError {
-    #[error("generator key `{key}`: expected {expected}, got {got}")]
+    #[error("bad value for `{key}`: {got}: expected {expected}")]
     Config {
         key: String,
         expected: String,
