@@ -7,12 +7,15 @@ use skyfollow_task::{evaluate, EvalSummary};
 use skyfollow_train::policies::build_policy;
 use skyfollow_train::setup::build_env;
 
+/// Options of `skyfollow eval`: the policies, the task they fly and the
+/// episodes.
 #[derive(Args)]
 pub struct EvalArgs {
     /// `random`, `servo`, or a trained policy file (`*.safetensors`); several,
     /// comma-separated, run on the same episodes and print side by side.
     #[arg(long, value_delimiter = ',', required = true)]
     pub policy: Vec<String>,
+    /// World, config and backend of the episodes.
     #[command(flatten)]
     pub task: TaskArgs,
     /// Episodes to run (default 20; with --world-seeds A..B, B - A: one per world).
@@ -35,6 +38,8 @@ pub struct EvalArgs {
     pub per_world: Option<std::path::PathBuf>,
 }
 
+/// Runs every policy on the same episodes and prints their numbers (a
+/// table, or JSON with `--json`).
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     if a.episodes == Some(0) {
         anyhow::bail!("--episodes 0: expected at least 1 episode");

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
+/// Options of `skyfollow plot`: existing runs and how to summarise them.
 #[derive(Args)]
 pub struct PlotArgs {
     /// Run directories (or folders holding them), grouped by exploration strategy.
@@ -28,8 +29,11 @@ pub struct PlotArgs {
     pub threshold: Option<f64>,
 }
 
+/// Options of `skyfollow compare`: the strategies and seeds to train, then
+/// plot as `skyfollow plot` does.
 #[derive(Args)]
 pub struct CompareArgs {
+    /// World, config and backend of the runs.
     #[command(flatten)]
     pub task: TaskArgs,
     /// Comma-separated exploration strategies.
@@ -62,6 +66,7 @@ pub struct CompareArgs {
     pub threshold: Option<f64>,
 }
 
+/// Writes the curves and the summary table of the runs under `a.runs`.
 pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     let specs = find_runs(&a.runs)?;
     if specs.is_empty() {
@@ -77,6 +82,7 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Trains every strategy with every seed, then plots them together.
 pub fn compare(a: CompareArgs) -> anyhow::Result<()> {
     let mut cfg = a.task.resolve()?;
     if let Some(s) = a.steps {

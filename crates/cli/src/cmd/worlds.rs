@@ -10,6 +10,7 @@ use skyfollow_train::RunConfig;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The `skyfollow worlds` subcommands.
 #[derive(Subcommand)]
 pub enum WorldsCommand {
     /// Write generated world files (TOML) that preview, eval, train, record
@@ -20,6 +21,7 @@ pub enum WorldsCommand {
     Sheet(SheetArgs),
 }
 
+/// Options of `skyfollow worlds sheet`.
 #[derive(Args)]
 pub struct SheetArgs {
     /// The PNG pictures, in order.
@@ -34,10 +36,12 @@ pub struct SheetArgs {
     /// Each picture is scaled to fit this width and height, pixels.
     #[arg(long, default_value_t = 300)]
     pub tile_width: u32,
+    /// Height of a tile, pixels (see --tile-width).
     #[arg(long, default_value_t = 300)]
     pub tile_height: u32,
 }
 
+/// Options of `skyfollow worlds generate`.
 #[derive(Args)]
 pub struct GenerateArgs {
     /// World seed (with --count, the first of seed..seed+count).
@@ -56,6 +60,7 @@ pub struct GenerateArgs {
     pub config: Option<PathBuf>,
 }
 
+/// Runs a `skyfollow worlds` subcommand.
 pub fn run(c: WorldsCommand) -> anyhow::Result<()> {
     match c {
         WorldsCommand::Generate(a) => generate_files(a),
