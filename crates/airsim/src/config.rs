@@ -139,7 +139,8 @@ mod tests {
                 .to_string();
             assert!(e.contains(&format!("unknown field `{key}`")), "{e}");
         }
-        let bad: [(fn(&mut AirSimConfig), &str); 4] = [
+        type Spoil = fn(&mut AirSimConfig);
+        let bad: [(Spoil, &str); 4] = [
             (|c| c.call_timeout_s = 0.0, "call_timeout_s`: 0"),
             (|c| c.connect_attempts = 0, "connect_attempts`: 0"),
             (|c| c.detection_radius_m = -1.0, "detection_radius_m`: -1"),

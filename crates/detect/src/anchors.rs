@@ -64,6 +64,8 @@ impl Default for AnchorConfig {
 
 impl AnchorConfig {
     /// Checks the values a user can get wrong, naming the bad one.
+    // `!(x > 0.0)` on purpose: NaN fails it, as it must.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), String> {
         if self.feature_maps.is_empty() || self.feature_maps.contains(&0) {
             return Err(format!(
@@ -183,6 +185,8 @@ mod tests {
     /// transcription of the Object Detection API's `create_ssd_anchors` and
     /// `tile_anchors`, as `(index, [cy, cx, h, w])`.
     #[test]
+    // The reference values keep the digits Python printed.
+    #[allow(clippy::excessive_precision)]
     fn anchors_match_independently_computed_values() {
         let reference: [(usize, [f32; 4]); 11] = [
             (0, [0.0263158, 0.0263158, 0.1000000, 0.1000000]),

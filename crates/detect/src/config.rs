@@ -107,6 +107,8 @@ impl Default for SsdliteConfig {
 impl SsdliteConfig {
     /// Checks the values a user can get wrong, naming the bad one and what
     /// was expected.
+    // `!(x > 0.0)` on purpose: NaN fails it, as it must.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.score_threshold) {
             return Err(format!(

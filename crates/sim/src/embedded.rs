@@ -100,7 +100,7 @@ impl EmbeddedSim {
                 let w = generate_world(seed, &worlds.generator)
                     .map_err(|e| SimError::World(e.to_string()))?;
                 let mut sim = EmbeddedSim::new(w, config)?;
-                sim.source = Some(worlds);
+                sim.source = Some(*worlds);
                 sim.world_seed = Some(seed);
                 Ok(sim)
             }

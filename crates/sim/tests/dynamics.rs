@@ -88,7 +88,7 @@ fn flying_forward_into_a_wall_sets_collision_and_stops() {
     // The sphere (0.25 m) touches the wall at y = 3, detected within one
     // physics step (2 cm at 2 m/s).
     assert!(
-        y >= 3.0 - 0.25 - 1e-4 && y < 3.0 - 0.25 + 0.021,
+        (3.0 - 0.25 - 1e-4..3.0 - 0.25 + 0.021).contains(&y),
         "stopped at y = {y}"
     );
     s.apply(fwd, 1.0).unwrap();

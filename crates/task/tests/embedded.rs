@@ -52,8 +52,10 @@ fn flying_into_a_wall_terminates_with_minus_ten() {
 
 #[test]
 fn step_limit_truncates_not_terminates() {
-    let mut task = TaskConfig::default();
-    task.max_steps = 5;
+    let task = TaskConfig {
+        max_steps: 5,
+        ..TaskConfig::default()
+    };
     let mut e = env("hallway", task);
     e.reset(3).unwrap();
     for i in 1..=5 {
@@ -204,8 +206,10 @@ fn walking_into_the_person_is_a_person_collision_and_a_budget_run_truncates() {
     );
     assert!(s.person_collision_rate > 0.0);
     // A short budget that nothing reaches the end of truncates.
-    let mut task = TaskConfig::default();
-    task.max_steps = 4;
+    let task = TaskConfig {
+        max_steps: 4,
+        ..TaskConfig::default()
+    };
     let mut e = env("hallway", task);
     let s = evaluate(&mut e, &mut Always(4), 2, 3, |_| {}).unwrap();
     assert!(s
@@ -218,8 +222,10 @@ fn walking_into_the_person_is_a_person_collision_and_a_budget_run_truncates() {
 #[test]
 fn the_17_action_table_flies_backwards_and_the_servo_backs_away() {
     use skyfollow_task::{ActionSpec, ServoPolicy};
-    let mut task = TaskConfig::default();
-    task.actions = ActionSpec::backward_table();
+    let task = TaskConfig {
+        actions: ActionSpec::backward_table(),
+        ..TaskConfig::default()
+    };
     let mut e = env("hallway", task.clone());
     let (_, info) = e.reset(3).unwrap();
     let (p0, ahead) = (info.drone.position, info.drone.forward());
@@ -255,8 +261,10 @@ fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
     // The Hallway's turn-back, where the plain servo is walked into: above
     // the person's head it hovers, they pass under it, it turns round. At
     // 42x42 and 600 steps each episode holds several turn-backs.
-    let mut task = TaskConfig::default();
-    task.actions = ActionSpec::backward_table();
+    let mut task = TaskConfig {
+        actions: ActionSpec::backward_table(),
+        ..TaskConfig::default()
+    };
     task.observation.width = 42;
     task.observation.height = 42;
     let sim_cfg = SimConfig {

@@ -477,7 +477,7 @@ mod tests {
         assert_eq!(RunConfig::layered(&[], &[]).unwrap(), RunConfig::default());
         let e = format!(
             "{:#}",
-            RunConfig::layered(&[a.clone()], &["task.max_stepz=3".into()]).unwrap_err()
+            RunConfig::layered(std::slice::from_ref(&a), &["task.max_stepz=3".into()]).unwrap_err()
         );
         assert!(
             e.contains("max_stepz") && e.contains("--set task.max_stepz"),
@@ -485,7 +485,7 @@ mod tests {
         );
         let e = format!(
             "{:#}",
-            RunConfig::layered(&[a.clone()], &["task.max_steps".into()]).unwrap_err()
+            RunConfig::layered(std::slice::from_ref(&a), &["task.max_steps".into()]).unwrap_err()
         );
         assert!(e.contains("KEY=VALUE"), "{e}");
         let e = format!(

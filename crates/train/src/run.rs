@@ -406,7 +406,11 @@ impl Trainer {
                 self.state.loss_sum += u.loss as f64;
                 self.state.loss_count += 1;
                 self.state.updates += 1;
-                if self.state.updates % self.cfg.train.log_every_updates == 0 {
+                if self
+                    .state
+                    .updates
+                    .is_multiple_of(self.cfg.train.log_every_updates)
+                {
                     let t = now_secs();
                     self.logs.events.scalar("train/loss", u.loss, step, t)?;
                     self.logs.events.scalar("train/mean_q", u.mean_q, step, t)?;
@@ -442,7 +446,7 @@ impl Trainer {
                 obs = s.obs;
                 info = s.info;
             }
-            if self.cfg.train.eval_every > 0 && step % self.cfg.train.eval_every == 0 {
+            if self.cfg.train.eval_every > 0 && step.is_multiple_of(self.cfg.train.eval_every) {
                 let summary = self.evaluate(&mut eval_env)?;
                 bar.println(format!(
                     "step {step}: eval follow rate {:.2}, return {:.2} ± {:.2}, collisions {:.2} (person {:.2})",
@@ -453,10 +457,10 @@ impl Trainer {
                     summary.person_collision_rate
                 ));
             }
-            if step % self.cfg.train.checkpoint_every == 0 {
+            if step.is_multiple_of(self.cfg.train.checkpoint_every) {
                 self.checkpoint()?;
             }
-            if step % 25 == 0 || step == stop_at {
+            if step.is_multiple_of(25) || step == stop_at {
                 bar.set_position(step);
                 if !recent.is_empty() {
                     let m = recent.iter().take(10).sum::<f64>() / recent.len().min(10) as f64;
@@ -465,7 +469,12 @@ impl Trainer {
             }
         }
         bar.finish_and_clear();
-        if self.state.step % self.cfg.train.checkpoint_every != 0 || self.state.step == first_step {
+        if !self
+            .state
+            .step
+            .is_multiple_of(self.cfg.train.checkpoint_every)
+            || self.state.step == first_step
+        {
             self.checkpoint()?;
         }
         let finished = self.state.step >= total;

@@ -225,7 +225,7 @@ mod tests {
         let c: u32 = 0xE306_9283;
         assert_eq!(
             masked_crc(b"123456789"),
-            ((c >> 15) | (c << 17)).wrapping_add(0xa282ead8)
+            c.rotate_right(15).wrapping_add(0xa282ead8)
         );
     }
 

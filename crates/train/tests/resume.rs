@@ -3,9 +3,11 @@
 use skyfollow_train::{resume, start, RunConfig, TrainOptions};
 
 fn small_config() -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.world = "tiny".into();
-    cfg.seed = 7;
+    let mut cfg = RunConfig {
+        world: "tiny".into(),
+        seed: 7,
+        ..RunConfig::default()
+    };
     cfg.sim.width = 36;
     cfg.sim.height = 36;
     cfg.task.observation.width = 36;

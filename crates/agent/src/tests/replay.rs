@@ -194,7 +194,7 @@ fn labels_follow_their_transition_through_save_and_wrap() {
     assert!(buf.label_newest(1).is_err(), "newest is an episode start");
     for t in 1..=4u8 {
         buf.push_step(0, 0.0, &[t], false, false).unwrap();
-        if t % 2 == 0 {
+        if t.is_multiple_of(2) {
             buf.label_newest(t as u32 + 10).unwrap();
         }
     }
@@ -202,7 +202,11 @@ fn labels_follow_their_transition_through_save_and_wrap() {
     let b = buf.sample(64, &mut rng).unwrap();
     for (next, label) in b.next_obs.iter().zip(&b.labels) {
         let t = (next * 255.0).round() as u32;
-        let want = if t % 2 == 0 { t + 10 } else { NO_LABEL };
+        let want = if t.is_multiple_of(2) {
+            t + 10
+        } else {
+            NO_LABEL
+        };
         assert_eq!(*label, want, "transition into frame {t}");
     }
     assert_eq!(buf.max_action(), Some(14));

@@ -134,9 +134,12 @@ pub fn episode_table(s: &EvalSummary) -> String {
     out
 }
 
+/// A row of [`comparison_table`]: its name and how a summary shows in it.
+type Row<'a> = (&'a str, &'a dyn Fn(&EvalSummary) -> String);
+
 /// Evaluation summaries side by side, one column per policy.
 pub fn comparison_table(world: &str, rows: &[EvalSummary]) -> String {
-    let fields: [(&str, &dyn Fn(&EvalSummary) -> String); 9] = [
+    let fields: [Row; 9] = [
         ("policy", &|s| {
             s.policy.rsplit('/').next().unwrap_or(&s.policy).to_string()
         }),

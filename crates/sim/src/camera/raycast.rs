@@ -102,15 +102,11 @@ impl Rays {
         let mut dirs = Vec::with_capacity(tiles_x * tiles_y);
         for ty in 0..tiles_y {
             for tx in 0..tiles_x {
-                let mut d = [[0.0; LANES]; 3];
-                for l in 0..LANES {
+                let v: [_; LANES] = std::array::from_fn(|l| {
                     let (i, j) = (tx * TILE + l % TILE, ty * TILE + l / TILE);
-                    let v = Self::body_dir(width, height, focal, i, j);
-                    d[0][l] = v.x;
-                    d[1][l] = v.y;
-                    d[2][l] = v.z;
-                }
-                dirs.push(d);
+                    Self::body_dir(width, height, focal, i, j)
+                });
+                dirs.push([v.map(|v| v.x), v.map(|v| v.y), v.map(|v| v.z)]);
             }
         }
         Rays {

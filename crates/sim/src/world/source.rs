@@ -78,7 +78,7 @@ pub enum WorldSource {
     /// The same world every episode.
     Fixed(Box<World>),
     /// A generated world per episode.
-    Generated(WorldsConfig),
+    Generated(Box<WorldsConfig>),
 }
 
 impl WorldSource {
@@ -86,7 +86,7 @@ impl WorldSource {
     pub fn from_spec(spec: &str, worlds: &WorldsConfig) -> Result<WorldSource, WorldError> {
         if spec == GENERATED {
             worlds.validate()?;
-            Ok(WorldSource::Generated(worlds.clone()))
+            Ok(WorldSource::Generated(Box::new(worlds.clone())))
         } else {
             Ok(WorldSource::Fixed(Box::new(World::load(spec)?)))
         }
