@@ -185,6 +185,18 @@ fn bad(key: &str, problem: impl Into<String>) -> ConfigError {
     }
 }
 
+/// The error for the first of `values` (keys under `table`) that is not a
+/// finite number.
+fn all_finite(table: &str, values: &[(&str, f32)]) -> Result<(), ConfigError> {
+    match values.iter().find(|(_, v)| !v.is_finite()) {
+        Some((k, v)) => Err(bad(
+            &format!("{table}.{k}"),
+            format!("{v}: expected a finite number"),
+        )),
+        None => Ok(()),
+    }
+}
+
 impl TaskConfig {
     /// Checks values serde cannot: ranges and the action table.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -205,18 +217,14 @@ impl TaskConfig {
             return Err(bad("task.actions", "[]: expected at least one action"));
         }
         for (i, a) in self.actions.iter().enumerate() {
-            for (k, v) in [
-                ("forward", a.forward),
-                ("vertical", a.vertical),
-                ("yaw_rate_deg", a.yaw_rate_deg),
-            ] {
-                if !v.is_finite() {
-                    return Err(bad(
-                        &format!("task.actions[{i}].{k}"),
-                        format!("{v}: expected a finite number"),
-                    ));
-                }
-            }
+            all_finite(
+                &format!("task.actions[{i}]"),
+                &[
+                    ("forward", a.forward),
+                    ("vertical", a.vertical),
+                    ("yaw_rate_deg", a.yaw_rate_deg),
+                ],
+            )?;
         }
         let o = &self.observation;
         if o.width == 0 || o.height == 0 {
@@ -247,21 +255,17 @@ impl TaskConfig {
             ));
         }
         let r = &self.reward;
-        for (k, v) in [
-            ("collision", r.collision),
-            ("tracking_weight", r.tracking_weight),
-            ("search_weight", r.search_weight),
-            ("distance_weight", r.distance_weight),
-            ("target_box_height", r.target_box_height),
-            ("lost_penalty", r.lost_penalty),
-        ] {
-            if !v.is_finite() {
-                return Err(bad(
-                    &format!("task.reward.{k}"),
-                    format!("{v}: expected a finite number"),
-                ));
-            }
-        }
+        all_finite(
+            "task.reward",
+            &[
+                ("collision", r.collision),
+                ("tracking_weight", r.tracking_weight),
+                ("search_weight", r.search_weight),
+                ("distance_weight", r.distance_weight),
+                ("target_box_height", r.target_box_height),
+                ("lost_penalty", r.lost_penalty),
+            ],
+        )?;
         if !(0.0..=1.0).contains(&r.centre_y) {
             return Err(bad(
                 "task.reward.centre_y",
