@@ -416,14 +416,6 @@ mod tests {
     }
 
     #[test]
-    fn negative_step_limit_is_named() {
-        let e = refused("[task]\nmax_steps = -5\n");
-        assert!(e.contains("max_steps"), "{e}");
-        let e = refused("[task]\nmax_steps = 0\n");
-        assert!(e.contains("task.max_steps"), "{e}");
-    }
-
-    #[test]
     fn unknown_action_field_and_non_finite_action_are_named() {
         let e = refused(
             "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
@@ -495,41 +487,51 @@ mod tests {
         assert!(e.contains("`world` is not a table"), "{e}");
     }
 
+    /// `refused(text)` names every one of `parts` (the key, the value or
+    /// the limit).
+    fn names(text: &str, parts: &[&str]) {
+        let e = refused(text);
+        assert!(parts.iter().all(|p| e.contains(p)), "{text:?}: {e}");
+    }
+
     #[test]
-    fn bad_worlds_values_are_named() {
-        let e = refused("[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n");
-        assert!(e.contains("worlds.generator.corridor_width"), "{e}");
-        let e = refused("[worlds]\nseeds = [5, 2]\n");
-        assert!(e.contains("worlds.seeds"), "{e}");
+    fn refused_values_name_their_key() {
+        names("[task]\nmax_steps = -5\n", &["max_steps"]);
+        names("[task]\nmax_steps = 0\n", &["task.max_steps"]);
+        names(
+            "[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n",
+            &["worlds.generator.corridor_width"],
+        );
+        names("[worlds]\nseeds = [5, 2]\n", &["worlds.seeds"]);
+        names("[detector]\nkind = \"yolo\"\n", &["detector.kind", "yolo"]);
     }
 
     #[test]
     fn sizes_past_what_the_program_can_afford_are_named_with_their_limit() {
         // `skyfollow eval` aborted allocating 180 GB for this (issue 18).
-        let e = refused("[sim]\nwidth = 42\nheight = 4294967296\n");
-        assert!(e.contains("sim.height") && e.contains("4096"), "{e}");
-        let e = refused("[task.observation]\nwidth = 42\nheight = 4294967296\n");
-        assert!(
-            e.contains("task.observation.height") && e.contains("4096"),
-            "{e}"
-        );
-        let e = refused("[task.observation]\nstack = 1000\n");
-        assert!(
-            e.contains("task.observation.stack") && e.contains("16"),
-            "{e}"
-        );
-        let e = refused("[agent]\nbuffer_size = 100000000000\n");
-        assert!(
-            e.contains("agent.buffer_size") && e.contains("16 GiB"),
-            "{e}"
-        );
-        let e = refused("[agent]\nbatch_size = 1000000\n");
-        assert!(e.contains("agent.batch_size") && e.contains("4096"), "{e}");
-    }
-
-    #[test]
-    fn unknown_detector_is_named() {
-        let e = refused("[detector]\nkind = \"yolo\"\n");
-        assert!(e.contains("detector.kind") && e.contains("yolo"), "{e}");
+        for (text, parts) in [
+            (
+                "[sim]\nwidth = 42\nheight = 4294967296\n",
+                ["sim.height", "4096"],
+            ),
+            (
+                "[task.observation]\nwidth = 42\nheight = 4294967296\n",
+                ["task.observation.height", "4096"],
+            ),
+            (
+                "[task.observation]\nstack = 1000\n",
+                ["task.observation.stack", "16"],
+            ),
+            (
+                "[agent]\nbuffer_size = 100000000000\n",
+                ["agent.buffer_size", "16 GiB"],
+            ),
+            (
+                "[agent]\nbatch_size = 1000000\n",
+                ["agent.batch_size", "4096"],
+            ),
+        ] {
+            names(text, &parts);
+        }
     }
 }
