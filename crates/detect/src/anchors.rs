@@ -64,28 +64,30 @@ impl Default for AnchorConfig {
 
 impl AnchorConfig {
     /// Checks the values a user can get wrong, naming the bad one.
+    // `!(x > 0.0)` on purpose: NaN fails it, as it must.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), String> {
         if self.feature_maps.is_empty() || self.feature_maps.contains(&0) {
             return Err(format!(
-                "anchors.feature_maps = {:?}: expected a non-empty list of positive sizes",
+                "bad value for `anchors.feature_maps`: {:?}: expected a non-empty list of positive sizes",
                 self.feature_maps
             ));
         }
         if !(self.min_scale > 0.0 && self.max_scale >= self.min_scale) {
             return Err(format!(
-                "anchors.min_scale = {}, anchors.max_scale = {}: expected 0 < min_scale <= max_scale",
+                "bad value for `anchors.min_scale`/`anchors.max_scale`: {}/{}: expected 0 < min_scale <= max_scale",
                 self.min_scale, self.max_scale
             ));
         }
         if self.aspect_ratios.is_empty() || self.aspect_ratios.iter().any(|a| !(*a > 0.0)) {
             return Err(format!(
-                "anchors.aspect_ratios = {:?}: expected a non-empty list of positive ratios",
+                "bad value for `anchors.aspect_ratios`: {:?}: expected a non-empty list of positive ratios",
                 self.aspect_ratios
             ));
         }
         if !(self.interpolated_scale_aspect_ratio >= 0.0) {
             return Err(format!(
-                "anchors.interpolated_scale_aspect_ratio = {}: expected >= 0 (0 disables it)",
+                "bad value for `anchors.interpolated_scale_aspect_ratio`: {}: expected >= 0 (0 disables it)",
                 self.interpolated_scale_aspect_ratio
             ));
         }
@@ -183,6 +185,8 @@ mod tests {
     /// transcription of the Object Detection API's `create_ssd_anchors` and
     /// `tile_anchors`, as `(index, [cy, cx, h, w])`.
     #[test]
+    // The reference values keep the digits Python printed.
+    #[allow(clippy::excessive_precision)]
     fn anchors_match_independently_computed_values() {
         let reference: [(usize, [f32; 4]); 11] = [
             (0, [0.0263158, 0.0263158, 0.1000000, 0.1000000]),

@@ -218,18 +218,12 @@ impl RunConfig {
 
     /// Checks the values serde cannot.
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.sim
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[sim] {e}"))?;
+        self.sim.validate().map_err(anyhow::Error::msg)?;
         self.task.validate()?;
         self.worlds.validate()?;
-        self.agent
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        self.agent.validate()?;
         let o = &self.task.observation;
-        self.agent
-            .check_replay(o.width * o.height)
-            .map_err(|e| anyhow::anyhow!("[agent] {e}"))?;
+        self.agent.check_replay(o.width * o.height)?;
         let t = &self.train;
         if t.total_steps == 0 {
             bail!("bad value for `train.total_steps`: 0: expected a positive number of steps");
@@ -263,9 +257,7 @@ impl RunConfig {
                 bail!("bad value for `train.{k}`: {v}: expected a fraction from 0 to 1");
             }
         }
-        self.airsim
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
+        self.airsim.validate().map_err(anyhow::Error::msg)?;
         let kinds = ["ground-truth", "ssdlite", "airsim-detections"];
         if !kinds.contains(&self.detector.kind.as_str()) {
             bail!(
@@ -281,6 +273,12 @@ impl RunConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The whole error (with its context chain) for a config that must be
+    /// refused.
+    fn refused(text: &str) -> String {
+        format!("{:#}", RunConfig::from_toml(text, "x.toml").unwrap_err())
+    }
 
     #[test]
     fn documented_defaults_equal_the_code_defaults() {
@@ -364,7 +362,8 @@ mod tests {
         }
         let e = format!("{:#}", load("[agent]\nlearner = \"gpu\"\n").unwrap_err());
         assert!(
-            e.contains("agent.learner = \"gpu\"") && e.contains("auto, candle, fused"),
+            e.contains("bad value for `agent.learner`: \"gpu\"")
+                && e.contains("auto, candle, fused"),
             "{e}"
         );
         // The resolved config names the key by its new name.
@@ -374,46 +373,55 @@ mod tests {
     }
 
     #[test]
+    fn every_section_refuses_a_value_in_one_pattern() {
+        // "bad value for `KEY`: VALUE: expected ...", whichever crate checks.
+        for (text, key, value) in [
+            ("[sim]\nphysics_hz = 0.0\n", "sim.physics_hz", "0"),
+            (
+                "[task]\ncontrol_period = -1.0\n",
+                "task.control_period",
+                "-1",
+            ),
+            ("[task]\nmax_steps = 0\n", "task.max_steps", "0"),
+            ("[worlds]\nseeds = [5, 2]\n", "worlds.seeds", "[5, 2]"),
+            ("[agent]\ngamma = 1.5\n", "agent.gamma", "1.5"),
+            (
+                "[agent.exploration]\nstrategy = \"x\"\n",
+                "agent.exploration.strategy",
+                "\"x\"",
+            ),
+            ("[train]\ntotal_steps = 0\n", "train.total_steps", "0"),
+            (
+                "[airsim]\nconnect_attempts = 0\n",
+                "airsim.connect_attempts",
+                "0",
+            ),
+            (
+                "[airsim]\ndetection_radius_m = -2.0\n",
+                "airsim.detection_radius_m",
+                "-2",
+            ),
+            ("[detector]\nkind = \"yolo\"\n", "detector.kind", "\"yolo\""),
+        ] {
+            let e = refused(text);
+            let want = format!("bad value for `{key}`: {value}: expected ");
+            assert!(e.contains(&want), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
     fn unknown_key_is_named() {
-        let e = RunConfig::from_toml("[task]\nmax_stepz = 3\n", "x.toml")
-            .unwrap_err()
-            .to_string();
+        let e = refused("[task]\nmax_stepz = 3\n");
         assert!(e.contains("max_stepz") && e.contains("x.toml"), "{e}");
     }
 
     #[test]
-    fn negative_step_limit_is_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[task]\nmax_steps = -5\n", "x.toml").unwrap_err()
-        );
-        assert!(e.contains("max_steps"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[task]\nmax_steps = 0\n", "x.toml").unwrap_err()
-        );
-        assert!(e.contains("task.max_steps"), "{e}");
-    }
-
-    #[test]
     fn unknown_action_field_and_non_finite_action_are_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
-                "x.toml"
-            )
-            .unwrap_err()
+        let e = refused(
+            "[[task.actions]]\nforward = 1.0\nvertical = 0.0\nyaw_rate_deg = 0.0\nroll = 1.0\n",
         );
         assert!(e.contains("roll"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[[task.actions]]\nforward = -1.0\nvertical = nan\nyaw_rate_deg = 0.0\n",
-                "x.toml"
-            )
-            .unwrap_err()
-        );
+        let e = refused("[[task.actions]]\nforward = -1.0\nvertical = nan\nyaw_rate_deg = 0.0\n");
         assert!(e.contains("task.actions[0].vertical"), "{e}");
     }
 
@@ -461,7 +469,7 @@ mod tests {
         assert_eq!(RunConfig::layered(&[], &[]).unwrap(), RunConfig::default());
         let e = format!(
             "{:#}",
-            RunConfig::layered(&[a.clone()], &["task.max_stepz=3".into()]).unwrap_err()
+            RunConfig::layered(std::slice::from_ref(&a), &["task.max_stepz=3".into()]).unwrap_err()
         );
         assert!(
             e.contains("max_stepz") && e.contains("--set task.max_stepz"),
@@ -469,7 +477,7 @@ mod tests {
         );
         let e = format!(
             "{:#}",
-            RunConfig::layered(&[a.clone()], &["task.max_steps".into()]).unwrap_err()
+            RunConfig::layered(std::slice::from_ref(&a), &["task.max_steps".into()]).unwrap_err()
         );
         assert!(e.contains("KEY=VALUE"), "{e}");
         let e = format!(
@@ -479,58 +487,51 @@ mod tests {
         assert!(e.contains("`world` is not a table"), "{e}");
     }
 
-    #[test]
-    fn bad_worlds_values_are_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml(
-                "[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n",
-                "x.toml"
-            )
-            .unwrap_err()
-        );
-        assert!(e.contains("worlds.generator.corridor_width"), "{e}");
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[worlds]\nseeds = [5, 2]\n", "x.toml").unwrap_err()
-        );
-        assert!(e.contains("worlds.seeds"), "{e}");
+    /// `refused(text)` names every one of `parts` (the key, the value or
+    /// the limit).
+    fn names(text: &str, parts: &[&str]) {
+        let e = refused(text);
+        assert!(parts.iter().all(|p| e.contains(p)), "{text:?}: {e}");
     }
 
-    fn refused(text: &str) -> String {
-        format!("{:#}", RunConfig::from_toml(text, "x.toml").unwrap_err())
+    #[test]
+    fn refused_values_name_their_key() {
+        names("[task]\nmax_steps = -5\n", &["max_steps"]);
+        names("[task]\nmax_steps = 0\n", &["task.max_steps"]);
+        names(
+            "[worlds.generator]\ncorridor_width = [-1.0, 3.0]\n",
+            &["worlds.generator.corridor_width"],
+        );
+        names("[worlds]\nseeds = [5, 2]\n", &["worlds.seeds"]);
+        names("[detector]\nkind = \"yolo\"\n", &["detector.kind", "yolo"]);
     }
 
     #[test]
     fn sizes_past_what_the_program_can_afford_are_named_with_their_limit() {
         // `skyfollow eval` aborted allocating 180 GB for this (issue 18).
-        let e = refused("[sim]\nwidth = 42\nheight = 4294967296\n");
-        assert!(e.contains("sim.height") && e.contains("4096"), "{e}");
-        let e = refused("[task.observation]\nwidth = 42\nheight = 4294967296\n");
-        assert!(
-            e.contains("task.observation.height") && e.contains("4096"),
-            "{e}"
-        );
-        let e = refused("[task.observation]\nstack = 1000\n");
-        assert!(
-            e.contains("task.observation.stack") && e.contains("16"),
-            "{e}"
-        );
-        let e = refused("[agent]\nbuffer_size = 100000000000\n");
-        assert!(
-            e.contains("agent.buffer_size") && e.contains("16 GiB"),
-            "{e}"
-        );
-        let e = refused("[agent]\nbatch_size = 1000000\n");
-        assert!(e.contains("agent.batch_size") && e.contains("4096"), "{e}");
-    }
-
-    #[test]
-    fn unknown_detector_is_named() {
-        let e = format!(
-            "{:#}",
-            RunConfig::from_toml("[detector]\nkind = \"yolo\"\n", "x.toml").unwrap_err()
-        );
-        assert!(e.contains("detector.kind") && e.contains("yolo"), "{e}");
+        for (text, parts) in [
+            (
+                "[sim]\nwidth = 42\nheight = 4294967296\n",
+                ["sim.height", "4096"],
+            ),
+            (
+                "[task.observation]\nwidth = 42\nheight = 4294967296\n",
+                ["task.observation.height", "4096"],
+            ),
+            (
+                "[task.observation]\nstack = 1000\n",
+                ["task.observation.stack", "16"],
+            ),
+            (
+                "[agent]\nbuffer_size = 100000000000\n",
+                ["agent.buffer_size", "16 GiB"],
+            ),
+            (
+                "[agent]\nbatch_size = 1000000\n",
+                ["agent.batch_size", "4096"],
+            ),
+        ] {
+            names(text, &parts);
+        }
     }
 }
