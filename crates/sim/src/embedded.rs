@@ -5,11 +5,11 @@
 
 use crate::api::*;
 use crate::camera::raycast::{Geom, SimdPath};
-use crate::camera::{Camera, SceneItem};
+use crate::camera::{Camera, SceneItem, Tone};
 use crate::config::SimConfig;
 use crate::drone::{Drone, FlightModel};
 use crate::geometry::{Shape, Sphere};
-use crate::person::{Part, Person};
+use crate::person::{self, Part, Person};
 use crate::world::generate::generate_world;
 use crate::world::{World, WorldSource, WorldsConfig};
 use glam::{Vec2, Vec3};
@@ -35,6 +35,9 @@ pub struct EmbeddedSim {
     config: SimConfig,
     model: FlightModel,
     camera: Camera,
+    /// Renders Scene and Segmentation when they are asked for at a size of
+    /// their own ([`EmbeddedSim::set_image_size`]); none: `camera` does.
+    image_camera: Option<Camera>,
     /// Floor, ceiling and boxes, then the person's parts (refreshed per capture).
     items: Vec<SceneItem>,
     static_items: usize,
@@ -69,6 +72,7 @@ impl EmbeddedSim {
         let mut sim = EmbeddedSim {
             model: FlightModel::from_config(&config),
             camera: Camera::new(spec, config.max_range),
+            image_camera: None,
             items,
             static_items,
             compound,
@@ -199,6 +203,46 @@ impl EmbeddedSim {
     /// Forces the ray caster's SIMD path (benchmarks compare them).
     pub fn set_simd_path(&mut self, path: SimdPath) {
         self.camera.set_path(path);
+        if let Some(c) = &mut self.image_camera {
+            c.set_path(path);
+        }
+    }
+
+    /// Renders the Scene and Segmentation images at `width x height` from
+    /// now on, through a second camera at the same pose and horizontal field
+    /// of view, while the depth images keep `[sim] width x height`: a
+    /// detector can see the person in more pixels than the agent's depth
+    /// observation needs (AirSim sets each image type's size in its
+    /// settings). The size must keep the camera's aspect ratio (up to a
+    /// pixel's rounding), so that a box normalised in one image covers the
+    /// same view in the other. `None`, or the camera's own size: one camera
+    /// renders every image, as before.
+    pub fn set_image_size(&mut self, size: Option<(usize, usize)>) -> SimResult<()> {
+        let spec = self.camera.spec;
+        self.image_camera = match size {
+            None => None,
+            Some((w, h)) if (w, h) == (spec.width, spec.height) => None,
+            Some((w, h)) => {
+                check_image_size(w, h, spec.width, spec.height).map_err(SimError::Backend)?;
+                let mut camera = Camera::new(
+                    CameraSpec {
+                        width: w,
+                        height: h,
+                        fov_h: spec.fov_h,
+                    },
+                    self.config.max_range,
+                );
+                camera.set_path(self.camera.path());
+                Some(camera)
+            }
+        };
+        Ok(())
+    }
+
+    /// The size Scene and Segmentation images are rendered at.
+    pub fn image_size(&self) -> (usize, usize) {
+        let spec = self.image_camera.as_ref().unwrap_or(&self.camera).spec;
+        (spec.width, spec.height)
     }
 
     /// Named objects with ids and poses: the static objects, then `person`.
@@ -390,17 +434,24 @@ impl EmbeddedSim {
     fn refresh_person_items(&mut self) {
         self.items.truncate(self.static_items);
         let spec = &self.world.person;
-        for (shape, part) in self.person.body() {
-            let color = match part {
-                Part::Skin => spec.skin,
-                Part::Shirt => spec.shirt,
-                Part::Trousers => spec.trousers,
-            };
+        let color = |part: Part| match part {
+            Part::Skin => spec.skin,
+            Part::Shirt => spec.shirt,
+            Part::Trousers => spec.trousers,
+            Part::Hair => person::HAIR,
+            Part::Shoes => person::SHOES,
+        };
+        for ((shape, part), tone) in self.person.body().into_iter().zip(self.person.tones()) {
             self.items.push(SceneItem {
                 geom: Geom::Solid(shape),
                 seg: spec.segmentation_id,
-                color,
+                color: color(part),
                 checker: 0.0,
+                tone: tone.map(|t| Tone {
+                    point: t.point,
+                    normal: t.normal,
+                    color: color(t.part),
+                }),
             });
         }
     }
@@ -411,6 +462,39 @@ impl EmbeddedSim {
         self.refresh_person_items();
         &self.items
     }
+}
+
+/// Checks that a `width x height` image keeps the aspect ratio of a
+/// `camera_width x camera_height` camera, up to rounding one side to whole
+/// pixels.
+pub fn check_image_size(
+    width: usize,
+    height: usize,
+    camera_width: usize,
+    camera_height: usize,
+) -> Result<(), String> {
+    if width == 0
+        || height == 0
+        || width > crate::config::MAX_IMAGE_SIDE
+        || height > crate::config::MAX_IMAGE_SIDE
+    {
+        return Err(format!(
+            "image size {width}x{height}: expected 1 to {} pixels a side",
+            crate::config::MAX_IMAGE_SIDE
+        ));
+    }
+    let (w, h) = (width as f64, height as f64);
+    let aspect = camera_width as f64 / camera_height as f64;
+    // Either side within a pixel of what the other side and the aspect give.
+    if (h - w / aspect).abs() > 1.0 && (w - h * aspect).abs() > 1.0 {
+        return Err(format!(
+            "image size {width}x{height} does not keep the camera's aspect ratio \
+             ({camera_width}x{camera_height}): a detector's box would not cover the same \
+             view in the depth image; use for example {width}x{}",
+            (w / aspect).round().max(1.0)
+        ));
+    }
+    Ok(())
 }
 
 /// The camera's static items (floor, ceiling, boxes) and the boxes as one
@@ -425,6 +509,7 @@ fn static_scene(world: &World) -> (Vec<SceneItem>, usize, SharedShape) {
             seg: world.objects[o].segmentation_id,
             color: m.color,
             checker: m.checker,
+            tone: None,
         });
     }
     for b in &world.boxes {
@@ -434,6 +519,7 @@ fn static_scene(world: &World) -> (Vec<SceneItem>, usize, SharedShape) {
             seg: world.objects[b.object].segmentation_id,
             color: m.color,
             checker: m.checker,
+            tone: None,
         });
     }
     let static_items = items.len();
@@ -542,8 +628,19 @@ impl Simulator for EmbeddedSim {
             return Ok(frame);
         }
         self.refresh_person_items();
-        self.camera
-            .trace(&self.items, self.drone.position, self.drone.yaw);
+        let (origin, yaw) = (self.drone.position, self.drone.yaw);
+        let is_image = |r: &ImageType| matches!(r, ImageType::Scene | ImageType::Segmentation);
+        let image_camera = match &mut self.image_camera {
+            Some(c) if requests.iter().any(is_image) => {
+                c.trace(&self.items, origin, yaw);
+                Some(&*c)
+            }
+            _ => None,
+        };
+        if image_camera.is_none() || !requests.iter().all(is_image) {
+            self.camera.trace(&self.items, origin, yaw);
+        }
+        let images = image_camera.unwrap_or(&self.camera);
         for r in requests {
             match r {
                 ImageType::DepthPerspective => {
@@ -551,10 +648,10 @@ impl Simulator for EmbeddedSim {
                 }
                 ImageType::DepthPlanar => frame.depth_planar = Some(self.camera.depth_planar()),
                 ImageType::Segmentation => {
-                    frame.segmentation = Some(self.camera.segmentation(&self.items))
+                    frame.segmentation = Some(images.segmentation(&self.items))
                 }
                 ImageType::Scene => {
-                    frame.scene = Some(self.camera.scene(&self.items, &self.world.light))
+                    frame.scene = Some(images.scene(&self.items, &self.world.light))
                 }
             }
         }

@@ -27,5 +27,5 @@ pub mod world;
 
 pub use api::*;
 pub use config::SimConfig;
-pub use embedded::{EmbeddedSim, SceneObject};
+pub use embedded::{check_image_size, EmbeddedSim, SceneObject};
 pub use world::World;

@@ -1,7 +1,9 @@
 //! The walking person: follows the world's route with per-seed speed,
 //! pauses and detours, turning at a bounded rate, feet on the stair's steps.
 //! Its body is five capsules (legs, torso, arms) and a sphere (head), about
-//! 1.75 m tall.
+//! 1.75 m tall, dressed in the Scene image as a person is (hair, a
+//! short-sleeved shirt over bare forearms, trousers, dark shoes; see
+//! [`Person::tones`]) so that a CNN trained on photographs finds it.
 
 use crate::api::Pose;
 use crate::drone::wrap_angle;
@@ -24,6 +26,22 @@ pub enum Part {
     Skin,
     Shirt,
     Trousers,
+    Hair,
+    Shoes,
+}
+
+/// Hair colour (dark brown), the same in every world.
+pub const HAIR: [u8; 3] = [58, 40, 28];
+/// Shoe colour (near black).
+pub const SHOES: [u8; 3] = [30, 28, 30];
+
+/// A body part's second colour: on the side of the plane through `point`
+/// that `normal` points to, the part wears `part` instead of its own.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PartTone {
+    pub point: Vec3,
+    pub normal: Vec3,
+    pub part: Part,
 }
 
 /// The person's walking state. All randomness comes from the seed given to
@@ -162,12 +180,7 @@ impl Person {
 
     /// The body's solids (legs, torso, arms, head) and what each wears.
     pub fn body(&self) -> [(Shape, Part); 6] {
-        let feet = self.xy.extend(-self.ground);
-        let fwd = Vec2::from_angle(self.yaw).extend(0.0);
-        let right = Vec3::new(-fwd.y, fwd.x, 0.0);
-        let up = Vec3::NEG_Z;
-        let swing = self.phase.sin();
-        let at = |h: f32, side: f32, ahead: f32| feet + up * h + right * side + fwd * ahead;
+        let BodyFrame { at, swing, .. } = self.frame();
         let capsule = |a: Vec3, b: Vec3, radius: f32| Shape::Capsule(Capsule { a, b, radius });
         [
             (
@@ -184,7 +197,7 @@ impl Person {
             ),
             (
                 capsule(at(1.42, -0.23, 0.0), at(0.8, -0.25, -0.2 * swing), 0.05),
-                Part::Shirt,
+                Part::Skin,
             ),
             (
                 capsule(at(1.42, 0.23, 0.0), at(0.8, 0.25, 0.2 * swing), 0.05),
@@ -199,6 +212,65 @@ impl Person {
             ),
         ]
     }
+
+    /// The second colour of each part of [`Person::body`], in the same
+    /// order: shoes below the ankles, shirt sleeves down to the elbows
+    /// (skin below), hair over the top and back of the head (the face
+    /// forward). Colour only: the solids, and so depth, segmentation and
+    /// collisions, are [`Person::body`]'s alone. A plain capsule figure in
+    /// one colour per part was found by SSDLite in 9 of 40 Scene frames
+    /// (issue 17); a photo-trained detector keys on the head and limbs.
+    pub fn tones(&self) -> [Option<PartTone>; 6] {
+        let BodyFrame {
+            at, up, fwd, swing, ..
+        } = self.frame();
+        let tone = |point: Vec3, normal: Vec3, part: Part| {
+            Some(PartTone {
+                point,
+                normal: normal.normalize(),
+                part,
+            })
+        };
+        // Sleeves: the half of the arm nearer the shoulder, cut square to it.
+        let sleeve = |shoulder: f32, hand: f32, ahead: f32| {
+            let (shoulder, hand) = (at(1.42, shoulder, 0.0), at(0.8, hand, ahead));
+            tone(shoulder.lerp(hand, 0.45), shoulder - hand, Part::Shirt)
+        };
+        [
+            tone(at(0.15, 0.0, 0.0), -up, Part::Shoes),
+            tone(at(0.15, 0.0, 0.0), -up, Part::Shoes),
+            None,
+            sleeve(-0.23, -0.25, -0.2 * swing),
+            sleeve(0.23, 0.25, 0.2 * swing),
+            // Hair above a plane through the head tilted back: the crown
+            // and the back of the head, with the face below it in front.
+            tone(at(1.65, 0.0, 0.0), up * 0.6 - fwd * 0.8, Part::Hair),
+        ]
+    }
+
+    /// The body's axes at its feet, and where its parts attach.
+    fn frame(&self) -> BodyFrame<impl Fn(f32, f32, f32) -> Vec3> {
+        let feet = self.xy.extend(-self.ground);
+        let fwd = Vec2::from_angle(self.yaw).extend(0.0);
+        let right = Vec3::new(-fwd.y, fwd.x, 0.0);
+        let up = Vec3::NEG_Z;
+        BodyFrame {
+            at: move |h: f32, side: f32, ahead: f32| feet + up * h + right * side + fwd * ahead,
+            up,
+            fwd,
+            swing: self.phase.sin(),
+        }
+    }
+}
+
+/// [`Person::frame`]: `at(height, side, ahead)` is a point of the body
+/// (metres above the feet, to the right, forward), `swing` the gait's arm
+/// and leg swing in [-1, 1].
+struct BodyFrame<F> {
+    at: F,
+    up: Vec3,
+    fwd: Vec3,
+    swing: f32,
 }
 
 #[cfg(test)]

@@ -263,3 +263,76 @@ fn fast_caster_matches_parry_on_every_pixel() {
         }
     }
 }
+
+/// The person's tight box in a segmentation image, normalised.
+fn person_box(seg: &Image<u8>, id: u8) -> Option<[f32; 4]> {
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for y in 0..seg.height {
+        for x in 0..seg.width {
+            if seg.at(x, y, 0) == id {
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            }
+        }
+    }
+    (x0 != usize::MAX).then(|| {
+        let (w, h) = (seg.width as f32, seg.height as f32);
+        [
+            x0 as f32 / w,
+            y0 as f32 / h,
+            (x1 + 1) as f32 / w,
+            (y1 + 1) as f32 / h,
+        ]
+    })
+}
+
+#[test]
+fn scene_and_segmentation_render_at_their_own_size_over_the_same_view() {
+    let mut s = EmbeddedSim::load("simple", SimConfig::default()).unwrap();
+    s.reset(3).unwrap();
+    s.takeoff().unwrap();
+    let all = [
+        ImageType::DepthPerspective,
+        ImageType::Scene,
+        ImageType::Segmentation,
+    ];
+    let small = s.capture(&all).unwrap();
+    s.set_image_size(Some((300, 300))).unwrap();
+    assert_eq!(s.image_size(), (300, 300));
+    let big = s.capture(&all).unwrap();
+    let depth = big.depth_perspective.as_ref().unwrap();
+    assert_eq!((depth.width, depth.height), (84, 84));
+    assert_eq!(depth, small.depth_perspective.as_ref().unwrap());
+    let scene = big.scene.as_ref().unwrap();
+    assert_eq!((scene.width, scene.height, scene.channels), (300, 300, 3));
+    let seg = big.segmentation.as_ref().unwrap();
+    assert_eq!((seg.width, seg.height), (300, 300));
+    let id = s.person_id();
+    let (a, b) = (
+        person_box(small.segmentation.as_ref().unwrap(), id).expect("person in view"),
+        person_box(seg, id).unwrap(),
+    );
+    for k in 0..4 {
+        assert!((a[k] - b[k]).abs() <= 1.5 / 84.0, "{a:?} vs {b:?}");
+    }
+    // Scene alone traces only the image camera; the same picture.
+    assert_eq!(
+        s.capture(&[ImageType::Scene]).unwrap().scene.unwrap(),
+        *scene
+    );
+    // Back to one camera.
+    s.set_image_size(None).unwrap();
+    assert_eq!(s.capture(&all).unwrap().scene, small.scene);
+}
+
+#[test]
+fn an_image_size_off_the_camera_aspect_is_refused_with_a_fix() {
+    let mut s = EmbeddedSim::load("simple", SimConfig::default()).unwrap();
+    let err = s.set_image_size(Some((320, 240))).unwrap_err().to_string();
+    assert!(err.contains("aspect") && err.contains("320x320"), "{err}");
+    assert!(s.set_image_size(Some((0, 0))).is_err());
+    assert!(
+        s.set_image_size(Some((301, 300))).is_ok(),
+        "a pixel of rounding"
+    );
+    assert!(check_image_size(300, 225, 128, 96).is_ok());
+}

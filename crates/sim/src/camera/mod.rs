@@ -19,6 +19,18 @@ pub struct SceneItem {
     pub color: [u8; 3],
     /// Checkerboard square side, metres (0 = plain).
     pub checker: f32,
+    /// A second colour on one side of a plane (the person's hair, sleeves,
+    /// shoes): colour only, so depth and segmentation never depend on it.
+    pub tone: Option<Tone>,
+}
+
+/// Where a [`SceneItem`] wears its second colour: the surface points `p`
+/// with `(p - point) . normal > 0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tone {
+    pub point: Vec3,
+    pub normal: Vec3,
+    pub color: [u8; 3],
 }
 
 /// Colour where a ray meets nothing within range.
@@ -194,5 +206,9 @@ fn shade(item: &SceneItem, p: Vec3, eye: Vec3, light: &Light) -> [u8; 3] {
             k *= 0.85;
         }
     }
-    item.color.map(|c| (c as f32 * k).clamp(0.0, 255.0) as u8)
+    let color = match item.tone {
+        Some(t) if (p - t.point).dot(t.normal) > 0.0 => t.color,
+        _ => item.color,
+    };
+    color.map(|c| (c as f32 * k).clamp(0.0, 255.0) as u8)
 }
