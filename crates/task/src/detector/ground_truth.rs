@@ -19,6 +19,12 @@ use skyfollow_sim::{Frame, ImageType};
 pub struct GroundTruthConfig {
     /// Fewest visible person pixels for the person to count as seen.
     pub min_pixels: usize,
+    /// A named noise model in place of `noise`: `none` (the `noise` table as
+    /// written, all off by default) or `ssdlite` ([`SSDLITE_NOISE`], the
+    /// misses, jitter and false positives measured for the `ssdlite`
+    /// detector on simulator frames), so that training can stay on the fast
+    /// segmentation detector and still see a CNN's mistakes.
+    pub noise_profile: String,
     pub noise: NoiseConfig,
 }
 
@@ -26,17 +32,76 @@ impl Default for GroundTruthConfig {
     fn default() -> Self {
         Self {
             min_pixels: 6,
+            noise_profile: "none".into(),
             noise: NoiseConfig::default(),
         }
     }
 }
 
+/// The names `detector.ground_truth.noise_profile` takes.
+pub const NOISE_PROFILES: [&str; 2] = ["none", "ssdlite"];
+
+/// The `ssdlite` noise profile: SSDLite-MobileNetV2's errors on the embedded
+/// worlds' Scene images at 300x300, measured with `skyfollow bench detect
+/// --detector ssdlite --world W --frames 400` on frames flown by the servo
+/// (docs/detectors.md, "Calibrated noise"): the miss rate is one minus the
+/// recall of each distance band (a box below IoU 0.5 counted as a miss),
+/// the jitter the spread of the matched boxes' edges, and the false
+/// positives the rate of boxes on frames without the person.
+pub const SSDLITE_NOISE: NoiseConfig = NoiseConfig {
+    miss_prob: 0.5,
+    miss_prob_by_distance: Vec::new(),
+    jitter: 0.05,
+    false_positive_prob: 0.0,
+};
+
+impl GroundTruthConfig {
+    /// The noise model in force: `noise`, or the named profile's. A profile
+    /// together with a `noise` table that is not all off is an error, since
+    /// one of them would be silently ignored.
+    pub fn effective_noise(&self) -> Result<NoiseConfig, DetectError> {
+        match self.noise_profile.as_str() {
+            "none" => Ok(self.noise.clone()),
+            "ssdlite" if self.noise == NoiseConfig::default() => Ok(ssdlite_noise()),
+            "ssdlite" => Err(DetectError::Other(
+                "`detector.ground_truth.noise_profile = \"ssdlite\"` sets the noise itself: \
+                 drop the [detector.ground_truth.noise] values, or set noise_profile = \"none\" \
+                 to use them"
+                    .into(),
+            )),
+            other => Err(DetectError::Other(format!(
+                "bad value for `detector.ground_truth.noise_profile`: {other:?}: expected one of {}",
+                NOISE_PROFILES.join(", ")
+            ))),
+        }
+    }
+}
+
+/// [`SSDLITE_NOISE`] with its distance table.
+pub fn ssdlite_noise() -> NoiseConfig {
+    NoiseConfig {
+        miss_prob_by_distance: SSDLITE_MISS_BY_DISTANCE.to_vec(),
+        ..SSDLITE_NOISE
+    }
+}
+
+/// The `ssdlite` profile's miss probability by distance, `[nearer than
+/// metres, probability]`.
+pub const SSDLITE_MISS_BY_DISTANCE: [[f32; 2]; 2] = [[4.0, 0.1], [8.0, 0.2]];
+
 /// `[detector.ground_truth.noise]`: all off (0) by default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
-    /// Probability that a visible person is missed on a frame.
+    /// Probability that a visible person is missed on a frame, where
+    /// `miss_prob_by_distance` does not say otherwise.
     pub miss_prob: f32,
+    /// Miss probability by the drone's horizontal distance to the person:
+    /// `[[d1, p1], [d2, p2], ...]` with `d` increasing; a person nearer than
+    /// `d1` is missed with `p1`, else nearer than `d2` with `p2`, and so on;
+    /// beyond the last, or when the frame has no person pose, `miss_prob`.
+    /// A CNN misses a far (small) person more often than a near one.
+    pub miss_prob_by_distance: Vec<[f32; 2]>,
     /// Standard deviation of each box edge's jitter, as a fraction of the
     /// box's width (x edges) or height (y edges).
     pub jitter: f32,
@@ -51,7 +116,11 @@ pub struct GroundTruthDetector {
 }
 
 impl GroundTruthDetector {
-    pub fn new(cfg: GroundTruthConfig) -> Result<Self, DetectError> {
+    /// The detector for `cfg`, its noise profile resolved
+    /// ([`GroundTruthConfig::effective_noise`]); bad noise values are
+    /// errors that name the key.
+    pub fn new(mut cfg: GroundTruthConfig) -> Result<Self, DetectError> {
+        cfg.noise = cfg.effective_noise()?;
         let n = &cfg.noise;
         for (key, p) in [
             ("miss_prob", n.miss_prob),
@@ -62,6 +131,17 @@ impl GroundTruthDetector {
                     "bad value for `detector.ground_truth.noise.{key}`: {p}: expected a probability in [0, 1]"
                 )));
             }
+        }
+        let mut last = 0.0f32;
+        for &[d, p] in &n.miss_prob_by_distance {
+            if !(d.is_finite() && d > last) || !(0.0..=1.0).contains(&p) {
+                return Err(DetectError::Other(format!(
+                    "bad value for `detector.ground_truth.noise.miss_prob_by_distance`: \
+                     [{d}, {p}]: expected [metres, probability] pairs with the metres \
+                     positive and increasing and the probability in [0, 1]"
+                )));
+            }
+            last = d;
         }
         if !(n.jitter.is_finite() && n.jitter >= 0.0) {
             return Err(DetectError::Other(format!(
@@ -128,7 +208,8 @@ impl Detector for GroundTruthDetector {
         let mut out = Vec::new();
         match seen {
             Some((mut b, _)) => {
-                if noise.miss_prob > 0.0 && self.rng.gen::<f32>() < noise.miss_prob {
+                let miss = noise.miss_prob_at(person_distance(frame));
+                if miss > 0.0 && self.rng.gen::<f32>() < miss {
                     return Ok(out);
                 }
                 if noise.jitter > 0.0 {
@@ -164,6 +245,29 @@ impl Detector for GroundTruthDetector {
         }
         Ok(out)
     }
+}
+
+impl NoiseConfig {
+    /// The miss probability for a person `distance` metres away (`None`:
+    /// unknown), from `miss_prob_by_distance`, else `miss_prob`.
+    pub fn miss_prob_at(&self, distance: Option<f32>) -> f32 {
+        distance
+            .and_then(|d| {
+                self.miss_prob_by_distance
+                    .iter()
+                    .find(|&&[edge, _]| d < edge)
+            })
+            .map_or(self.miss_prob, |&[_, p]| p)
+    }
+}
+
+/// The drone's horizontal distance to the person in `frame`, when the
+/// backend gave the person's pose.
+fn person_distance(frame: &Frame) -> Option<f32> {
+    let drone = frame.vehicle.pose.position;
+    frame
+        .person
+        .map(|p| (p.position - drone).truncate().length())
 }
 
 fn clamp_box(b: [f32; 4]) -> [f32; 4] {
@@ -243,10 +347,12 @@ mod tests {
             miss_prob: 0.3,
             jitter: 0.1,
             false_positive_prob: 0.2,
+            ..Default::default()
         };
         let mut d = GroundTruthDetector::new(GroundTruthConfig {
             min_pixels: 1,
             noise,
+            ..Default::default()
         })
         .unwrap();
         d.reset(42);
@@ -282,11 +388,13 @@ mod tests {
             miss_prob: 0.5,
             jitter: 0.2,
             false_positive_prob: 0.0,
+            ..Default::default()
         };
         let run = || {
             let mut d = GroundTruthDetector::new(GroundTruthConfig {
                 min_pixels: 1,
                 noise: noise.clone(),
+                ..Default::default()
             })
             .unwrap();
             d.reset(9);
@@ -306,11 +414,82 @@ mod tests {
         let e = GroundTruthDetector::new(GroundTruthConfig {
             min_pixels: 1,
             noise,
+            ..Default::default()
         })
         .err()
         .unwrap();
         assert!(
             e.to_string().contains("miss_prob") && e.to_string().contains("1.5"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn misses_follow_the_distance_table_and_the_profile_fills_it() {
+        let mut seen = frame_with_person(&[(2, 1), (4, 5), (3, 3)]);
+        let noise = NoiseConfig {
+            miss_prob: 1.0,
+            miss_prob_by_distance: vec![[4.0, 0.0], [8.0, 1.0]],
+            ..Default::default()
+        };
+        assert_eq!(noise.miss_prob_at(Some(3.9)), 0.0);
+        assert_eq!(noise.miss_prob_at(Some(4.0)), 1.0);
+        assert_eq!(noise.miss_prob_at(None), 1.0);
+        let mut d = GroundTruthDetector::new(GroundTruthConfig {
+            min_pixels: 1,
+            noise,
+            ..Default::default()
+        })
+        .unwrap();
+        let at = |frame: &mut Frame, x: f32| {
+            frame.person = Some(skyfollow_sim::Pose {
+                position: glam::Vec3::new(x, 0.0, 0.0),
+                ..Default::default()
+            })
+        };
+        at(&mut seen, 3.0);
+        assert_eq!(d.detect(&seen).unwrap().len(), 1, "never missed under 4 m");
+        at(&mut seen, 5.0);
+        assert!(
+            d.detect(&seen).unwrap().is_empty(),
+            "always missed at 4-8 m"
+        );
+
+        let profile = GroundTruthConfig {
+            noise_profile: "ssdlite".into(),
+            ..Default::default()
+        };
+        assert_eq!(profile.effective_noise().unwrap(), ssdlite_noise());
+        assert!(GroundTruthDetector::new(profile.clone()).is_ok());
+        let both = GroundTruthConfig {
+            noise: NoiseConfig {
+                jitter: 0.1,
+                ..Default::default()
+            },
+            ..profile
+        };
+        let e = GroundTruthDetector::new(both).err().unwrap().to_string();
+        assert!(e.contains("noise_profile") && e.contains("drop"), "{e}");
+        let e = GroundTruthDetector::new(GroundTruthConfig {
+            noise_profile: "yolo".into(),
+            ..Default::default()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("\"yolo\"") && e.contains("none, ssdlite"), "{e}");
+        let e = GroundTruthDetector::new(GroundTruthConfig {
+            noise: NoiseConfig {
+                miss_prob_by_distance: vec![[8.0, 0.1], [4.0, 0.2]],
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(
+            e.contains("miss_prob_by_distance") && e.contains("[4, 0.2]"),
             "{e}"
         );
     }
