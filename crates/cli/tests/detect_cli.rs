@@ -65,19 +65,39 @@ fn unknown_models_are_listed_and_list_shows_where_models_go() {
         "{}",
         stderr(&o)
     );
-    let o = skyfollow(&["models", "list"], dir.path());
+    // The default directory is the per-user cache, wherever the command runs.
+    let cache = dir.path().join("xdg");
+    let o = Command::new(env!("CARGO_BIN_EXE_skyfollow"))
+        .args(["models", "list"])
+        .current_dir(dir.path())
+        .env_remove("SKYFOLLOW_MODELS")
+        .env("XDG_CACHE_HOME", &cache)
+        .output()
+        .unwrap();
     assert!(o.status.success());
     let out = String::from_utf8_lossy(&o.stdout);
+    let want = cache.join("skyfollow/models/ssdlite/frozen_inference_graph.pb");
     assert!(
-        out.contains("ssdlite") && out.contains("missing") && out.contains("models/cache/ssdlite"),
+        out.contains("ssdlite") && out.contains("missing") && out.contains(want.to_str().unwrap()),
         "{out}"
     );
+    // $SKYFOLLOW_MODELS and --models-dir override it.
+    let o = Command::new(env!("CARGO_BIN_EXE_skyfollow"))
+        .args(["models", "list"])
+        .current_dir(dir.path())
+        .env("SKYFOLLOW_MODELS", dir.path().join("env"))
+        .env("XDG_CACHE_HOME", &cache)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("env/ssdlite/"));
+    let o = skyfollow(&["models", "list", "--models-dir", "flag"], dir.path());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("flag/ssdlite/"));
 }
 
 #[test]
 fn bench_detect_prints_one_json_object() {
     let dir = tempfile::tempdir().unwrap();
-    let models = skyfollow_detect::testing::workspace_root().join("models/cache");
+    let models = skyfollow_detect::models::models_dir(None);
     let models = models.to_str().unwrap();
     let o = skyfollow(
         &[
@@ -186,4 +206,71 @@ fn detect_writes_json_and_annotated_pictures() {
     assert_eq!(px(&annotated), skyfollow_viz::annotate::BOX_COLOUR);
     assert_ne!(px(&original), skyfollow_viz::annotate::BOX_COLOUR);
     assert!(out.join("coffee.detections.png").is_file());
+}
+
+#[test]
+fn eval_record_and_train_take_ssdlite_and_say_what_it_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = dir.path().join("no-models");
+    let runs = dir.path().join("runs");
+    let want = if cfg!(feature = "ssdlite") {
+        "skyfollow models fetch ssdlite"
+    } else {
+        "--features ssdlite"
+    };
+    let commands: [Vec<&str>; 3] = [
+        vec!["eval", "--policy", "servo", "--episodes", "1"],
+        vec!["record", "--policy", "servo", "--out", "r.gif"],
+        vec![
+            "train",
+            "--steps",
+            "10",
+            "--run-dir",
+            runs.to_str().unwrap(),
+        ],
+    ];
+    for args in commands {
+        let mut args = args.clone();
+        args.extend(["--world", "tiny", "--detector", "ssdlite"]);
+        let o = Command::new(env!("CARGO_BIN_EXE_skyfollow"))
+            .args(&args)
+            .current_dir(dir.path())
+            .env("SKYFOLLOW_MODELS", &models)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        let err = stderr(&o);
+        assert!(
+            err.contains(want) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn bench_detect_world_refuses_bad_bands_and_the_reference_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = skyfollow(
+        &[
+            "bench",
+            "detect",
+            "--world",
+            "tiny",
+            "--detector",
+            "ground-truth",
+        ],
+        dir.path(),
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("reference itself"), "{}", stderr(&o));
+    let o = skyfollow(
+        &["bench", "detect", "--world", "tiny", "--bands", "8,4"],
+        dir.path(),
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--bands") && stderr(&o).contains("increasing"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -60,7 +60,8 @@ impl Default for GraphConfig {
 pub struct SsdliteConfig {
     /// The frozen graph (`.pb`). Default: none, meaning
     /// `ssdlite/frozen_inference_graph.pb` in the models directory
-    /// (`$SKYFOLLOW_MODELS`, else `models/cache` under the current directory),
+    /// (`$SKYFOLLOW_MODELS`, else the per-user cache
+    /// `$XDG_CACHE_HOME/skyfollow/models` or `~/.cache/skyfollow/models`),
     /// where `skyfollow models fetch ssdlite` puts it.
     pub model: Option<PathBuf>,
     /// Lowest score reported. Default 0.5.

@@ -7,7 +7,9 @@
 //! - [`config`]: `[detector.ssdlite]`, every constant of that pipeline.
 //! - [`models`]: where model files live and `skyfollow models fetch`.
 //! - `ssdlite` (feature `ssdlite`): the network itself, run with tract.
-//! - [`bench`]: per-frame latency of detectors (`skyfollow bench detect`).
+//! - [`bench`]: per-frame latency of detectors (`skyfollow bench detect`);
+//!   [`quality`]: recall, precision and IoU against ground-truth boxes by
+//!   distance (`skyfollow bench detect --world W`).
 //! - [`testing`]: where model-backed tests find the model and photographs.
 //!
 //! Callers need no `cfg`: [`load_ssdlite`] exists in every build and says
@@ -19,6 +21,7 @@ pub mod config;
 pub mod models;
 pub mod postprocess;
 pub mod preprocess;
+pub mod quality;
 #[cfg(feature = "ssdlite")]
 pub mod ssdlite;
 pub mod testing;
@@ -51,7 +54,8 @@ pub enum LoadError {
 
 /// The `ssdlite` detector for `config`: the model file is `config.model`, or
 /// `ssdlite/frozen_inference_graph.pb` in the models directory
-/// (`models_dir`, else `$SKYFOLLOW_MODELS`, else `models/cache`). Errors
+/// (`models_dir`, else `$SKYFOLLOW_MODELS`, else the per-user cache, see
+/// [`models::models_dir`]). Errors
 /// name the fix: the fetch command for a missing model, the cargo feature
 /// for a build without it.
 pub fn load_ssdlite(

@@ -35,14 +35,12 @@ pub fn present(path: PathBuf) -> Option<PathBuf> {
     None
 }
 
-/// The fetched ssdlite model: in `$SKYFOLLOW_MODELS`, else the workspace's
-/// `models/cache` (tests run in the crate directory, so the current
-/// directory's `models/cache` would be the wrong place).
+/// The fetched ssdlite model where the `skyfollow` binary finds it by
+/// default: `$SKYFOLLOW_MODELS`, else the per-user cache
+/// ([`models::default_models_dir`]), so one `skyfollow models fetch
+/// ssdlite` serves the tests too.
 pub fn ssdlite_model() -> Option<PathBuf> {
-    let dir = std::env::var_os(models::MODELS_ENV)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join(models::DEFAULT_MODELS_DIR));
-    present(dir.join(models::SSDLITE.path))
+    present(models::model_path(&models::SSDLITE, None))
 }
 
 /// A test photograph (`astronaut.png`, `coffee.png`).

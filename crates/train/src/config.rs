@@ -11,6 +11,7 @@ use std::path::Path;
 
 pub use skyfollow_agent::AgentConfig;
 pub use skyfollow_airsim::AirSimConfig;
+pub use skyfollow_detect::SsdliteConfig;
 pub use skyfollow_sim::world::{GeneratorConfig, WorldsConfig};
 pub use skyfollow_sim::SimConfig;
 use skyfollow_task::policy::ServoConfig;
@@ -65,15 +66,73 @@ pub struct DetectorConfig {
     /// worlds), `ssdlite` (CNN on the scene image; build with `--features
     /// ssdlite`), or `airsim-detections` (AirSim's own, AirSim backend only).
     pub kind: String,
+    /// Width in pixels of the images the detector reads (Scene for
+    /// `ssdlite`, Segmentation for `ground-truth`), rendered by the embedded
+    /// simulator apart from the depth camera (`[sim] width`), so the
+    /// observation's size does not limit what the detector sees. 0: the
+    /// detector's own (see [`DetectorConfig::image_size`]).
+    pub image_width: usize,
+    /// Height in pixels; 0: from the width at the camera's aspect ratio.
+    pub image_height: usize,
     pub ground_truth: GroundTruthConfig,
+    pub ssdlite: SsdliteConfig,
 }
 
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
             kind: "ground-truth".into(),
+            image_width: 0,
+            image_height: 0,
             ground_truth: GroundTruthConfig::default(),
+            ssdlite: SsdliteConfig::default(),
         }
+    }
+}
+
+/// The detectors `detector.kind` names.
+pub const DETECTORS: [&str; 3] = ["ground-truth", "ssdlite", "airsim-detections"];
+
+impl DetectorConfig {
+    /// The size the embedded simulator renders the detector's images at,
+    /// for a `camera_width x camera_height` depth camera: `image_width x
+    /// image_height`, a side left 0 following the camera's aspect ratio;
+    /// with both 0, `ssdlite` gets its network input's width
+    /// (`ssdlite.graph.width`, 300) and the others the camera's size.
+    pub fn image_size(&self, camera_width: usize, camera_height: usize) -> (usize, usize) {
+        let aspect = camera_width as f64 / camera_height as f64;
+        let from_width = |w: usize| (w, ((w as f64 / aspect).round() as usize).max(1));
+        match (self.image_width, self.image_height) {
+            (0, 0) if self.kind == "ssdlite" => from_width(self.ssdlite.graph.width),
+            (0, 0) => (camera_width, camera_height),
+            (0, h) => (((h as f64 * aspect).round() as usize).max(1), h),
+            (w, 0) => from_width(w),
+            (w, h) => (w, h),
+        }
+    }
+
+    /// Checks the values serde cannot, for a `[sim]` camera of
+    /// `camera_width x camera_height`.
+    pub fn validate(&self, camera_width: usize, camera_height: usize) -> anyhow::Result<()> {
+        if !DETECTORS.contains(&self.kind.as_str()) {
+            bail!(
+                "bad value for `detector.kind`: {:?}: expected one of {}",
+                self.kind,
+                DETECTORS.join(", ")
+            );
+        }
+        let (w, h) = self.image_size(camera_width, camera_height);
+        skyfollow_sim::check_image_size(w, h, camera_width, camera_height).map_err(|e| {
+            anyhow::anyhow!(
+                "bad value for `detector.image_width` x `detector.image_height` ({} x {}): {e}",
+                self.image_width,
+                self.image_height
+            )
+        })?;
+        self.ssdlite
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[detector.ssdlite] {e}"))?;
+        Ok(())
     }
 }
 
@@ -266,14 +325,7 @@ impl RunConfig {
         self.airsim
             .validate()
             .map_err(|e| anyhow::anyhow!("[airsim] {e}"))?;
-        let kinds = ["ground-truth", "ssdlite", "airsim-detections"];
-        if !kinds.contains(&self.detector.kind.as_str()) {
-            bail!(
-                "bad value for `detector.kind`: {:?}: expected one of {}",
-                self.detector.kind,
-                kinds.join(", ")
-            );
-        }
+        self.detector.validate(self.sim.width, self.sim.height)?;
         Ok(())
     }
 }

@@ -28,15 +28,30 @@ pub enum Backend {
     AirSim { addr: String },
 }
 
-/// The backend of `cfg`.
+/// The backend of `cfg`. The embedded simulator renders the detector's
+/// images at `[detector]`'s size ([`DetectorConfig::image_size`]); AirSim
+/// renders each image type at the size its settings.json gives it.
+///
+/// [`DetectorConfig::image_size`]: crate::config::DetectorConfig::image_size
 pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
     match backend {
         Backend::Embedded => {
-            let sim = EmbeddedSim::from_source(world_source(cfg)?, cfg.sim.clone())
+            let mut sim = EmbeddedSim::from_source(world_source(cfg)?, cfg.sim.clone())
                 .with_context(|| format!("world {:?}", cfg.world))?;
+            let size = cfg.detector.image_size(cfg.sim.width, cfg.sim.height);
+            sim.set_image_size(Some(size))
+                .context("[detector] image_width x image_height")?;
             Ok(Box::new(sim))
         }
         Backend::AirSim { addr } => {
+            let d = &cfg.detector;
+            if (d.image_width, d.image_height) != (0, 0) {
+                bail!(
+                    "detector.image_width/image_height size the embedded simulator's images; \
+                     AirSim renders at the CaptureSettings of its settings.json: drop them \
+                     for --backend airsim"
+                );
+            }
             let cfg = AirSimConfig {
                 addr: addr.clone(),
                 ..cfg.airsim.clone()
@@ -53,18 +68,32 @@ pub fn world_source(cfg: &RunConfig) -> anyhow::Result<WorldSource> {
         .with_context(|| format!("world {:?}", cfg.world))
 }
 
-/// The detector of `cfg`.
+/// The detector of `cfg`: every detector skyfollow has, whatever the
+/// build; `ssdlite` in a build without its feature fails with the cargo
+/// command that adds it, and without its model file with the fetch command.
 pub fn build_detector(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynDetector> {
     match cfg.detector.kind.as_str() {
-        "ground-truth" => Ok(Box::new(GroundTruthDetector::new(cfg.detector.ground_truth.clone())?)),
+        "ground-truth" => Ok(Box::new(GroundTruthDetector::new(
+            cfg.detector.ground_truth.clone(),
+        )?)),
+        "ssdlite" => skyfollow_detect::load_ssdlite(&cfg.detector.ssdlite, None)
+            .context("detector ssdlite ([detector.ssdlite])"),
         "airsim-detections" => {
             let addr = match backend {
                 Backend::AirSim { addr } => addr.clone(),
-                Backend::Embedded => bail!("detector airsim-detections needs the AirSim backend (--backend airsim)"),
+                Backend::Embedded => {
+                    bail!("detector airsim-detections needs the AirSim backend (--backend airsim)")
+                }
             };
-            Ok(Box::new(AirSimDetector::connect(&AirSimConfig { addr, ..cfg.airsim.clone() })?))
+            Ok(Box::new(AirSimDetector::connect(&AirSimConfig {
+                addr,
+                ..cfg.airsim.clone()
+            })?))
         }
-        other => bail!("detector {other:?} is not available in this build (available: ground-truth, airsim-detections)"),
+        other => bail!(
+            "unknown detector {other:?}: expected one of {}",
+            crate::config::DETECTORS.join(", ")
+        ),
     }
 }
 

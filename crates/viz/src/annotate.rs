@@ -52,6 +52,12 @@ impl DrawTarget for Canvas<'_> {
 /// grow with the image so that both stay legible. `img` must have 3 or 4
 /// channels; other images are left unchanged.
 pub fn draw_detections(img: &mut Image<u8>, detections: &[Detection]) {
+    draw_detections_in(img, detections, BOX_COLOUR)
+}
+
+/// [`draw_detections`] in `rgb` instead of [`BOX_COLOUR`] (to tell two sets
+/// of boxes apart, such as ground truth and a detector's).
+pub fn draw_detections_in(img: &mut Image<u8>, detections: &[Detection], rgb: [u8; 3]) {
     if img.channels < 3 || img.width == 0 || img.height == 0 {
         return;
     }
@@ -63,7 +69,7 @@ pub fn draw_detections(img: &mut Image<u8>, detections: &[Detection]) {
     } else {
         &FONT_6X10
     };
-    let colour = Rgb888::new(BOX_COLOUR[0], BOX_COLOUR[1], BOX_COLOUR[2]);
+    let colour = Rgb888::new(rgb[0], rgb[1], rgb[2]);
     let mut canvas = Canvas(img);
     for d in detections {
         let [x0, y0, x1, y1] = d.bbox;

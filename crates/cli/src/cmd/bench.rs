@@ -22,7 +22,9 @@ pub enum BenchCommand {
     Airsim(super::bench_airsim::AirsimBench),
     /// D3QN training: updates/s for one batch update and batch-1 action latency.
     Train(super::bench_train::TrainArgs),
-    /// Per-frame latency of each detector this build can run.
+    /// Per-frame latency of each detector this build can run; with
+    /// `--world W`, a detector's recall, precision and IoU against ground
+    /// truth on followed trajectories, by distance band.
     Detect(super::detect::BenchDetectArgs),
 }
 

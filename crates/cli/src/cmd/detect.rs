@@ -25,7 +25,8 @@ pub struct ModelArgs {
     /// models directory].
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
-    /// Models directory [default: $SKYFOLLOW_MODELS, else models/cache].
+    /// Models directory [default: $SKYFOLLOW_MODELS, else
+    /// $XDG_CACHE_HOME/skyfollow/models, else ~/.cache/skyfollow/models].
     #[arg(long, value_name = "DIR")]
     models_dir: Option<PathBuf>,
 }
@@ -185,6 +186,12 @@ pub struct BenchDetectArgs {
     height: usize,
     #[command(flatten)]
     model: ModelArgs,
+    /// With `--world`: measure quality instead, on simulator frames (the
+    /// config's detector, `--detector` overriding it; default ssdlite).
+    #[command(flatten)]
+    task: super::common::TaskArgs,
+    #[command(flatten)]
+    quality: super::bench_detect::QualityArgs,
 }
 
 /// `ground-truth` on a frame of the embedded hallway (takeoff, person in
@@ -217,6 +224,22 @@ fn ground_truth_timing(args: &BenchDetectArgs) -> anyhow::Result<bench::Detector
 pub fn bench(args: BenchDetectArgs) -> anyhow::Result<()> {
     if args.frames == 0 {
         bail!("--frames 0: expected at least 1");
+    }
+    if args.task.world.is_some() {
+        let mut task = args.task.clone();
+        task.detector.get_or_insert_with(|| "ssdlite".into());
+        let mut cfg = task.resolve()?;
+        if task.backend(&cfg)? != skyfollow_train::setup::Backend::Embedded {
+            bail!("bench detect --world measures on the embedded simulator: drop --backend");
+        }
+        if let Some(model) = &args.model.model {
+            cfg.detector.ssdlite.model = Some(model.clone());
+        } else if let Some(dir) = &args.model.models_dir {
+            let path =
+                skyfollow_detect::models::model_path(&skyfollow_detect::models::SSDLITE, Some(dir));
+            cfg.detector.ssdlite.model = Some(path);
+        }
+        return super::bench_detect::run(cfg, &args.quality, args.frames, args.json);
     }
     let (scene, source): (Image<u8>, String) = match &args.image {
         Some(path) => (image_io::load_rgb(path)?, path.display().to_string()),

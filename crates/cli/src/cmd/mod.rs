@@ -1,6 +1,7 @@
 //! Subcommands, one module each.
 pub mod bench;
 pub mod bench_airsim;
+pub mod bench_detect;
 pub mod bench_train;
 pub mod common;
 pub mod config;

@@ -19,8 +19,8 @@ pub enum ModelsCommand {
 /// The models directory option, shared by `fetch` and `list`.
 #[derive(Args)]
 pub struct DirArgs {
-    /// Models directory [default: $SKYFOLLOW_MODELS, else models/cache under
-    /// the current directory].
+    /// Models directory [default: $SKYFOLLOW_MODELS, else
+    /// $XDG_CACHE_HOME/skyfollow/models, else ~/.cache/skyfollow/models].
     #[arg(long, value_name = "DIR")]
     models_dir: Option<PathBuf>,
 }
