@@ -42,16 +42,18 @@ impl Default for GroundTruthConfig {
 pub const NOISE_PROFILES: [&str; 2] = ["none", "ssdlite"];
 
 /// The `ssdlite` noise profile: SSDLite-MobileNetV2's errors on the embedded
-/// worlds' Scene images at 300x300, measured with `skyfollow bench detect
-/// --detector ssdlite --world W --frames 400` on frames flown by the servo
+/// worlds' Scene images at 300x300 (score threshold 0.5), measured with
+/// `skyfollow bench detect --detector ssdlite --world W --frames 200` on
+/// Simple and Hallway, 400 frames flown by the servo, pooled
 /// (docs/detectors.md, "Calibrated noise"): the miss rate is one minus the
-/// recall of each distance band (a box below IoU 0.5 counted as a miss),
-/// the jitter the spread of the matched boxes' edges, and the false
-/// positives the rate of boxes on frames without the person.
+/// recall of each distance band (a box below IoU 0.5 counts as a miss;
+/// beyond 8 m, 14 of 15 missed), the jitter the RMS of the matched boxes'
+/// edge errors (0.073 to 0.085 by world and band), and the false positives
+/// the rate of boxes on frames without the person (none on 4 such frames).
 pub const SSDLITE_NOISE: NoiseConfig = NoiseConfig {
-    miss_prob: 0.5,
+    miss_prob: 0.93,
     miss_prob_by_distance: Vec::new(),
-    jitter: 0.05,
+    jitter: 0.08,
     false_positive_prob: 0.0,
 };
 
@@ -86,8 +88,9 @@ pub fn ssdlite_noise() -> NoiseConfig {
 }
 
 /// The `ssdlite` profile's miss probability by distance, `[nearer than
-/// metres, probability]`.
-pub const SSDLITE_MISS_BY_DISTANCE: [[f32; 2]; 2] = [[4.0, 0.1], [8.0, 0.2]];
+/// metres, probability]`: under 4 m 264 of 322 frames missed, 4-8 m 47 of
+/// 59 (see [`SSDLITE_NOISE`]).
+pub const SSDLITE_MISS_BY_DISTANCE: [[f32; 2]; 2] = [[4.0, 0.82], [8.0, 0.80]];
 
 /// `[detector.ground_truth.noise]`: all off (0) by default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
