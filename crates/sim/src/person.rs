@@ -220,6 +220,9 @@ impl Person {
     /// collisions, are [`Person::body`]'s alone. A plain capsule figure in
     /// one colour per part was found by SSDLite in 9 of 40 Scene frames
     /// (issue 17); a photo-trained detector keys on the head and limbs.
+    /// Dressed so, SSDLite still finds it in only about one frame in five
+    /// within 8 m (docs/detectors.md): the shapes, not the colours, are
+    /// what is left to make more person-like.
     pub fn tones(&self) -> [Option<PartTone>; 6] {
         let BodyFrame {
             at, up, fwd, swing, ..
