@@ -247,8 +247,8 @@ mod tests {
         // Edge errors are fractions of the true box's width or height.
         let m = match_frame(Some(t), &[det(0.9, [0.42, 0.2, 0.6, 0.86])], 0.5);
         let want = [0.1, 0.0, 0.0, 0.1];
-        for k in 0..4 {
-            assert!((m.edge_errors[k] - want[k]).abs() < 1e-5, "{m:?}");
+        for (got, want) in m.edge_errors.iter().zip(want) {
+            assert!((got - want).abs() < 1e-5, "{m:?}");
         }
         // No person: every box is false; other classes are ignored.
         let mut cat = det(0.9, t);

@@ -78,9 +78,19 @@ pub fn run(
     json_out: bool,
 ) -> anyhow::Result<()> {
     if frames == 0 || q.stride == 0 || q.episode_frames == 0 {
-        bail!("--frames, --stride and --episode-frames must be at least 1");
+        bail!(
+            "--frames {frames} --stride {} --episode-frames {}: expected each at least 1",
+            q.stride,
+            q.episode_frames
+        );
     }
-    if q.bands.windows(2).any(|w| !(w[0] < w[1])) || q.bands.iter().any(|b| !(*b > 0.0)) {
+    // partial_cmp so that a NaN edge is refused too.
+    use std::cmp::Ordering::{Greater, Less};
+    if q.bands
+        .windows(2)
+        .any(|w| w[0].partial_cmp(&w[1]) != Some(Less))
+        || q.bands.iter().any(|b| b.partial_cmp(&0.0) != Some(Greater))
+    {
         bail!(
             "--bands {:?}: expected increasing positive distances",
             q.bands

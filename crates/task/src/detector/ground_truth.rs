@@ -137,7 +137,7 @@ impl GroundTruthDetector {
         }
         let mut last = 0.0f32;
         for &[d, p] in &n.miss_prob_by_distance {
-            if !(d.is_finite() && d > last) || !(0.0..=1.0).contains(&p) {
+            if !(d.is_finite() && d > last && (0.0..=1.0).contains(&p)) {
                 return Err(DetectError::Other(format!(
                     "bad value for `detector.ground_truth.noise.miss_prob_by_distance`: \
                      [{d}, {p}]: expected [metres, probability] pairs with the metres \
