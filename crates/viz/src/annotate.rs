@@ -18,29 +18,34 @@ pub const BOX_COLOUR: [u8; 3] = [0, 230, 64];
 /// grow with the image so that both stay legible. `img` must have 3 or 4
 /// channels; other images are left unchanged (alpha is left alone).
 pub fn draw_detections(img: &mut Image<u8>, detections: &[Detection]) {
+    draw_detections_in(img, detections, BOX_COLOUR)
+}
+
+/// [`draw_detections`] in `rgb` instead of [`BOX_COLOUR`] (to tell two sets
+/// of boxes apart, such as ground truth and a detector's).
+pub fn draw_detections_in(img: &mut Image<u8>, detections: &[Detection], rgb: [u8; 3]) {
     if img.channels < 3 || img.width == 0 || img.height == 0 {
         return;
     }
     let ch = img.channels;
-    let mut rgb = RgbImage::from_fn(img.width as u32, img.height as u32, |x, y| {
+    let mut picture = RgbImage::from_fn(img.width as u32, img.height as u32, |x, y| {
         let i = (y as usize * img.width + x as usize) * ch;
         Rgb([img.data[i], img.data[i + 1], img.data[i + 2]])
     });
-    draw_on(&mut rgb, detections);
-    for (p, px) in img.data.chunks_exact_mut(ch).zip(rgb.pixels()) {
+    draw_on(&mut picture, detections, Rgb(rgb));
+    for (p, px) in img.data.chunks_exact_mut(ch).zip(picture.pixels()) {
         p[..3].copy_from_slice(&px.0);
     }
 }
 
 /// [`draw_detections`] on an RGB picture.
-fn draw_on(img: &mut RgbImage, detections: &[Detection]) {
+fn draw_on(img: &mut RgbImage, detections: &[Detection], colour: Rgb<u8>) {
     let (w, h) = (img.width() as f32, img.height() as f32);
     let short = img.width().min(img.height());
     let thickness = (short / 150).clamp(2, 8) as f32;
     // Pixels per em: a label line about 20 pixels tall on large images, 11
     // on small ones.
     let size = if short >= 240 { 17.0 } else { 9.5 };
-    let colour = Rgb(BOX_COLOUR);
     for d in detections {
         let [x0, y0, x1, y1] = d.bbox;
         let left = (x0.clamp(0.0, 1.0) * w).round();
