@@ -59,19 +59,30 @@ impl Default for EnvConfig {
     }
 }
 
-/// `[detector]`: only the ground-truth detector runs in process.
+/// `[detector]`: only the ground-truth detector runs in process, on the
+/// camera's own segmentation image.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorSection {
     pub kind: String,
+    /// The detector's own image size (`skyfollow train`'s
+    /// `detector.image_width`/`image_height`): only 0, the camera's size,
+    /// here.
+    pub image_width: usize,
+    pub image_height: usize,
     pub ground_truth: GroundTruthConfig,
+    // `[detector.ssdlite]`: parsed only so that run configs load.
+    ssdlite: Option<toml::Value>,
 }
 
 impl Default for DetectorSection {
     fn default() -> Self {
         Self {
             kind: "ground-truth".into(),
+            image_width: 0,
+            image_height: 0,
             ground_truth: GroundTruthConfig::default(),
+            ssdlite: None,
         }
     }
 }
@@ -103,6 +114,15 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
             "{origin}: bad value for `detector.kind`: {:?}: the Python env runs the \
              embedded simulator in process, whose only detector is \"ground-truth\"",
             cfg.detector.kind
+        ));
+    }
+    let d = &cfg.detector;
+    if (d.image_width, d.image_height) != (0, 0) {
+        return Err(format!(
+            "{origin}: bad value for `detector.image_width` x `detector.image_height`: {} x {}: \
+             expected 0 x 0 (the Python env's ground-truth detector reads the camera's own \
+             segmentation image)",
+            d.image_width, d.image_height
         ));
     }
     Ok(cfg)
@@ -156,5 +176,10 @@ mod tests {
         assert!(e.contains("task.max_steps"), "{e}");
         let e = parse(table("[detector]\nkind = \"ssdlite\"\n"), "t").unwrap_err();
         assert!(e.contains("detector.kind"), "{e}");
+        let e = parse(table("[detector]\nimage_width = 64\n"), "t").unwrap_err();
+        assert!(
+            e.contains("detector.image_width") && e.contains("64 x 0"),
+            "{e}"
+        );
     }
 }
