@@ -61,10 +61,12 @@ impl Default for EnvConfig {
 
 /// `[detector]`: only the ground-truth detector runs in process, on the
 /// camera's own segmentation image.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorSection {
-    pub kind: String,
+    /// `detector.kind`: only `"ground-truth"` (the run config's default,
+    /// also when absent) here.
+    pub kind: Option<String>,
     /// The detector's own image size (`skyfollow train`'s
     /// `detector.image_width`/`image_height`): only 0, the camera's size,
     /// here.
@@ -73,18 +75,6 @@ pub struct DetectorSection {
     pub ground_truth: GroundTruthConfig,
     // `[detector.ssdlite]`: parsed only so that run configs load.
     ssdlite: Option<toml::Value>,
-}
-
-impl Default for DetectorSection {
-    fn default() -> Self {
-        Self {
-            kind: "ground-truth".into(),
-            image_width: 0,
-            image_height: 0,
-            ground_truth: GroundTruthConfig::default(),
-            ssdlite: None,
-        }
-    }
 }
 
 /// Deep-merges `over` into `base`: tables merge key by key, anything else
@@ -109,11 +99,10 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
         .validate()
         .map_err(|e| format!("{origin}: [sim] {e}"))?;
     cfg.task.validate().map_err(|e| format!("{origin}: {e}"))?;
-    if cfg.detector.kind != "ground-truth" {
+    if let Some(kind) = cfg.detector.kind.as_deref().filter(|&k| k != "ground-truth") {
         return Err(format!(
-            "{origin}: bad value for `detector.kind`: {:?}: the Python env runs the \
-             embedded simulator in process, whose only detector is \"ground-truth\"",
-            cfg.detector.kind
+            "{origin}: bad value for `detector.kind`: {kind:?}: the Python env runs the \
+             embedded simulator in process, whose only detector is \"ground-truth\""
         ));
     }
     let d = &cfg.detector;

@@ -513,12 +513,12 @@ impl AirSimClient {
 
     // ---- detections ----
 
-    fn camera_params(&self, camera: &str, image_type: i32) -> Vec<Value> {
-        vec![camera.into(), image_type.into()]
-    }
-    fn vehicle_tail(&self, mut p: Vec<Value>) -> Vec<Value> {
-        p.push(self.vn());
-        p.push(false.into());
+    /// A detection call's parameters: `camera, image_type`, then `extra`,
+    /// then the vehicle name and `external = false`.
+    fn detection_params(&self, camera: &str, image_type: i32, extra: Option<Value>) -> Vec<Value> {
+        let mut p = vec![camera.into(), image_type.into()];
+        p.extend(extra);
+        p.extend([self.vn(), false.into()]);
         p
     }
     /// `simSetDetectionFilterRadius`: how far (centimetres) the camera's
@@ -529,9 +529,7 @@ impl AirSimClient {
         image_type: i32,
         radius_cm: f64,
     ) -> Result<(), RpcError> {
-        let mut p = self.camera_params(camera, image_type);
-        p.push(radius_cm.into());
-        let p = self.vehicle_tail(p);
+        let p = self.detection_params(camera, image_type, Some(radius_cm.into()));
         self.unit("simSetDetectionFilterRadius", p)
     }
     /// `simAddDetectionFilterMeshName`: adds a mesh-name wildcard to the
@@ -542,9 +540,7 @@ impl AirSimClient {
         image_type: i32,
         mesh_name: &str,
     ) -> Result<(), RpcError> {
-        let mut p = self.camera_params(camera, image_type);
-        p.push(mesh_name.into());
-        let p = self.vehicle_tail(p);
+        let p = self.detection_params(camera, image_type, Some(mesh_name.into()));
         self.unit("simAddDetectionFilterMeshName", p)
     }
     /// `simClearDetectionMeshNames`: empties the camera's detection filter.
@@ -553,7 +549,7 @@ impl AirSimClient {
         camera: &str,
         image_type: i32,
     ) -> Result<(), RpcError> {
-        let p = self.vehicle_tail(self.camera_params(camera, image_type));
+        let p = self.detection_params(camera, image_type, None);
         self.unit("simClearDetectionMeshNames", p)
     }
     /// `simGetDetections`: the meshes the camera's detection filter currently
@@ -563,7 +559,7 @@ impl AirSimClient {
         camera: &str,
         image_type: i32,
     ) -> Result<Vec<DetectionInfo>, RpcError> {
-        let p = self.vehicle_tail(self.camera_params(camera, image_type));
+        let p = self.detection_params(camera, image_type, None);
         self.call_as("simGetDetections", p)
     }
 

@@ -69,20 +69,9 @@ impl Default for SimConfig {
 impl SimConfig {
     /// Checks every value; the error names the key and what was expected.
     pub fn validate(&self) -> Result<(), String> {
-        let positive = [
-            ("physics_hz", self.physics_hz),
-            ("fov_deg", self.fov_deg),
-            ("max_range", self.max_range),
-            ("start_altitude", self.start_altitude),
-            ("takeoff_speed", self.takeoff_speed),
-            ("spawn_distance", self.spawn_distance),
-            ("drone_radius", self.drone_radius),
-            ("velocity_lag", self.velocity_lag),
-            ("yaw_rate_lag", self.yaw_rate_lag),
-            ("max_horizontal_accel", self.max_horizontal_accel),
-            ("max_vertical_accel", self.max_vertical_accel),
-            ("max_yaw_accel_deg", self.max_yaw_accel_deg),
-        ];
+        let positive = crate::keyed!(self: physics_hz, fov_deg, max_range, start_altitude,
+            takeoff_speed, spawn_distance, drone_radius, velocity_lag, yaw_rate_lag,
+            max_horizontal_accel, max_vertical_accel, max_yaw_accel_deg);
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(

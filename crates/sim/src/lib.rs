@@ -16,6 +16,17 @@
 //! parry3d), [`person`], [`drone`], [`camera`] (ray caster), and
 //! [`EmbeddedSim`] tying them together.
 
+/// `keyed!(cfg: a, b)` is `[("a", cfg.a), ("b", cfg.b)]`: config fields
+/// with their keys for a check's error message, each key spelled once (the
+/// field's own name), so the message cannot name another key than the one
+/// checked.
+#[macro_export]
+macro_rules! keyed {
+    ($cfg:ident: $($field:ident),+ $(,)?) => {
+        [$((stringify!($field), $cfg.$field)),+]
+    };
+}
+
 pub mod api;
 pub mod camera;
 pub mod config;

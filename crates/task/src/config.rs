@@ -219,11 +219,7 @@ impl TaskConfig {
         for (i, a) in self.actions.iter().enumerate() {
             all_finite(
                 &format!("task.actions[{i}]"),
-                &[
-                    ("forward", a.forward),
-                    ("vertical", a.vertical),
-                    ("yaw_rate_deg", a.yaw_rate_deg),
-                ],
+                &skyfollow_sim::keyed!(a: forward, vertical, yaw_rate_deg),
             )?;
         }
         let o = &self.observation;
@@ -257,14 +253,8 @@ impl TaskConfig {
         let r = &self.reward;
         all_finite(
             "task.reward",
-            &[
-                ("collision", r.collision),
-                ("tracking_weight", r.tracking_weight),
-                ("search_weight", r.search_weight),
-                ("distance_weight", r.distance_weight),
-                ("target_box_height", r.target_box_height),
-                ("lost_penalty", r.lost_penalty),
-            ],
+            &skyfollow_sim::keyed!(r: collision, tracking_weight, search_weight, distance_weight,
+                target_box_height, lost_penalty),
         )?;
         if !(0.0..=1.0).contains(&r.centre_y) {
             return Err(bad(

@@ -8,7 +8,7 @@ use crate::config::{ConfigError, TaskConfig};
 use crate::detector::{DetectError, Detection, Detector};
 use crate::observation::{Observation, ObservationSpace, StateEncoder};
 use crate::reward::{centring_error, reward, StepOutcome};
-use skyfollow_sim::{Frame, ImageType, Pose, SimError, Simulator, VelocityCommand};
+use skyfollow_sim::{Frame, Image, ImageType, Pose, SimError, Simulator, VelocityCommand};
 
 /// The seed of episode `episode` of a sequence seeded `seed` (a SplitMix64
 /// mix, so sequences with nearby seeds do not share episodes): the
@@ -91,6 +91,11 @@ pub struct FollowEnv<S, D> {
     last_frame: Frame,
 }
 
+/// The frame's depth image, which every observation is encoded from.
+fn depth_of(frame: &Frame) -> Result<&Image<f32>, EnvError> {
+    frame.depth_perspective.as_ref().ok_or(EnvError::NoDepth)
+}
+
 impl<S: Simulator, D: Detector> FollowEnv<S, D> {
     pub fn new(sim: S, detector: D, cfg: TaskConfig) -> Result<Self, EnvError> {
         cfg.validate()?;
@@ -156,12 +161,9 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
         self.step = 0;
         self.done = false;
         let (detection, info) = self.observe(VelocityCommand::default())?;
-        let depth = self
-            .last_frame
-            .depth_perspective
-            .as_ref()
-            .ok_or(EnvError::NoDepth)?;
-        let obs = self.encoder.reset(depth, detection.as_ref());
+        let obs = self
+            .encoder
+            .reset(depth_of(&self.last_frame)?, detection.as_ref());
         self.was_detected = info.detected();
         Ok((obs, info))
     }
@@ -178,12 +180,9 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
         self.sim.apply(command, self.cfg.control_period)?;
         self.step += 1;
         let (detection, info) = self.observe(command)?;
-        let depth = self
-            .last_frame
-            .depth_perspective
-            .as_ref()
-            .ok_or(EnvError::NoDepth)?;
-        let obs = self.encoder.push(depth, detection.as_ref());
+        let obs = self
+            .encoder
+            .push(depth_of(&self.last_frame)?, detection.as_ref());
         let r = reward(
             &self.cfg.reward,
             &StepOutcome {

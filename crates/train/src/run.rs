@@ -185,14 +185,7 @@ pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Resu
         evals: CsvLog::create(&run_dir.join("evals.csv"), &EVALS_HEADER)?,
         events,
     };
-    let parts = Parts {
-        cfg,
-        env,
-        agent,
-        state,
-        logs,
-    };
-    Trainer::new(run_dir, parts).run(opts, false)
+    Trainer::new(run_dir, cfg, env, agent, state, logs).run(opts, false)
 }
 
 /// Continues the run in `run_dir` from its newest checkpoint.
@@ -230,14 +223,7 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         evals: CsvLog::reopen(&run_dir.join("evals.csv"), state.evals_len)?,
         events: EventWriter::reopen(&run_dir.join(&state.events_file), state.events_len)?,
     };
-    let parts = Parts {
-        cfg,
-        env,
-        agent,
-        state,
-        logs,
-    };
-    Trainer::new(run_dir, parts).run(opts, true)
+    Trainer::new(run_dir, cfg, env, agent, state, logs).run(opts, true)
 }
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
@@ -280,24 +266,17 @@ struct Trainer {
     logs: Logs,
 }
 
-/// What [`start`] builds fresh and [`resume`] loads from a checkpoint.
-struct Parts {
-    cfg: RunConfig,
-    env: Env,
-    agent: Agent,
-    state: TrainerState,
-    logs: Logs,
-}
-
 impl Trainer {
-    fn new(run_dir: &Path, p: Parts) -> Self {
-        let Parts {
-            cfg,
-            env,
-            agent,
-            state,
-            logs,
-        } = p;
+    /// The trainer over what [`start`] builds fresh or [`resume`] loads
+    /// from a checkpoint.
+    fn new(
+        run_dir: &Path,
+        cfg: RunConfig,
+        env: Env,
+        agent: Agent,
+        state: TrainerState,
+        logs: Logs,
+    ) -> Self {
         Trainer {
             run_dir: run_dir.to_path_buf(),
             cfg,

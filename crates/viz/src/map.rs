@@ -109,22 +109,27 @@ pub fn draw_map(view: &MapView, px_per_m: f32) -> RgbImage {
         let pts: Vec<(f32, f32)> = t.iter().map(|p| px(p.truncate())).collect();
         polyline(img, &pts, (0.05 * s).max(1.5), c, None);
     };
+    // A body seen from above at `c`: a ring (radius in metres, colour), a
+    // 0.25 m disc of `fill`, and a heading line (length in metres, colour).
+    let marker = |img: &mut RgbImage,
+                  c: Vec2,
+                  yaw: f32,
+                  (ring, ring_colour): (f32, Rgb<u8>),
+                  fill: Rgb<u8>,
+                  (len, arrow): (f32, Rgb<u8>)| {
+        disc(img, px(c), ring * s, ring_colour);
+        disc(img, px(c), 0.25 * s, fill);
+        let tip = px(c + Vec2::from_angle(yaw) * len);
+        line(img, px(c), tip, (0.08 * s).max(2.0), arrow);
+    };
     trail(&mut img, view.person_trail, PERSON_TRAIL);
     trail(&mut img, view.drone_trail, DRONE_TRAIL);
 
     if let Some(p) = view.person {
         let c = p.position.truncate();
         let shirt = Rgb(w.person.shirt);
-        disc(&mut img, px(c), 0.32 * s, Rgb([30, 30, 30]));
-        disc(&mut img, px(c), 0.25 * s, shirt);
-        let f = Vec2::from_angle(p.yaw);
-        line(
-            &mut img,
-            px(c),
-            px(c + f * 0.5),
-            (0.08 * s).max(2.0),
-            Rgb([30, 30, 30]),
-        );
+        let dark = Rgb([30, 30, 30]);
+        marker(&mut img, c, p.yaw, (0.32, dark), shirt, (0.5, dark));
     }
     if let Some(d) = view.drone {
         let c = d.position.truncate();
@@ -137,16 +142,8 @@ pub fn draw_map(view: &MapView, px_per_m: f32) -> RgbImage {
             line(&mut img, px(c), px(c + b), t, FRUSTUM);
             line(&mut img, px(c + a), px(c + b), t, FRUSTUM);
         }
-        disc(&mut img, px(c), 0.3 * s, Rgb([255, 255, 255]));
-        disc(&mut img, px(c), 0.25 * s, DRONE);
-        let f = Vec2::from_angle(d.yaw);
-        line(
-            &mut img,
-            px(c),
-            px(c + f * 0.55),
-            (0.08 * s).max(2.0),
-            DRONE,
-        );
+        let white = Rgb([255, 255, 255]);
+        marker(&mut img, c, d.yaw, (0.3, white), DRONE, (0.55, DRONE));
     }
     img
 }

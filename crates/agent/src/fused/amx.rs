@@ -421,39 +421,50 @@ unsafe fn run(
     })
 }
 
-/// The four f32 accumulator tiles (`tmm0..tmm3`: a 32x32 block, rows
-/// `row` floats apart) from memory at `base`.
+/// Moves the four f32 accumulator tiles `tmm0..tmm3` (a 32x32 block: tile
+/// `t` at column `16 * (t % 2)`, row `16 * (t / 2)`, rows `row` floats
+/// apart) between memory at `base` and the tiles, one instruction per tile.
+macro_rules! acc_tiles {
+    ($base:expr, $row:expr, $t0:literal, $t1:literal, $t2:literal, $t3:literal) => {{
+        let (base, row) = ($base, $row);
+        asm!(
+            $t0, $t1, $t2, $t3,
+            d0 = in(reg) base,
+            d1 = in(reg) base.add(16),
+            d2 = in(reg) base.offset(16 * row),
+            d3 = in(reg) base.offset(16 * row + 16),
+            s = in(reg) row as usize * 4,
+            options(nostack)
+        )
+    }};
+}
+
+/// The four accumulator tiles from memory at `base` (layout of
+/// `acc_tiles!`).
 #[inline(always)]
 unsafe fn load_acc(base: *const f32, row: isize) {
-    asm!(
+    acc_tiles!(
+        base,
+        row,
         "tileloadd tmm0, [{d0} + {s}*1]",
         "tileloadd tmm1, [{d1} + {s}*1]",
         "tileloadd tmm2, [{d2} + {s}*1]",
-        "tileloadd tmm3, [{d3} + {s}*1]",
-        d0 = in(reg) base,
-        d1 = in(reg) base.add(16),
-        d2 = in(reg) base.offset(16 * row),
-        d3 = in(reg) base.offset(16 * row + 16),
-        s = in(reg) row as usize * 4,
-        options(nostack)
-    );
+        "tileloadd tmm3, [{d3} + {s}*1]"
+    )
 }
 
-/// The four accumulator tiles to memory at `base` (layout of [`load_acc`]).
+/// The four accumulator tiles to memory at `base` (layout of
+/// `acc_tiles!`).
 #[inline(always)]
 unsafe fn store_acc(base: *mut f32, row: isize) {
-    asm!(
+    acc_tiles!(
+        base,
+        row,
         "tilestored [{d0} + {s}*1], tmm0",
         "tilestored [{d1} + {s}*1], tmm1",
         "tilestored [{d2} + {s}*1], tmm2",
-        "tilestored [{d3} + {s}*1], tmm3",
-        d0 = in(reg) base,
-        d1 = in(reg) base.add(16),
-        d2 = in(reg) base.offset(16 * row),
-        d3 = in(reg) base.offset(16 * row + 16),
-        s = in(reg) row as usize * 4,
-        options(nostack)
-    );
+        "tilestored [{d3} + {s}*1], tmm3"
+    )
 }
 
 /// k-steps (2 kB blocks) to prefetch ahead in [`kernel`].

@@ -66,16 +66,9 @@ fn classify(marker: u8) -> Result<Item, RpcError> {
             len_bytes: 4,
             extra: 0,
         },
-        0xc7 => Item::Sized {
-            len_bytes: 1,
-            extra: 1,
-        },
-        0xc8 => Item::Sized {
-            len_bytes: 2,
-            extra: 1,
-        },
-        0xc9 => Item::Sized {
-            len_bytes: 4,
+        // ext 8/16/32: a 1, 2 or 4-byte length, the type byte, the payload.
+        0xc7..=0xc9 => Item::Sized {
+            len_bytes: 1 << (marker - 0xc7),
             extra: 1,
         },
         0xca => Item::Fixed(4),
@@ -89,25 +82,12 @@ fn classify(marker: u8) -> Result<Item, RpcError> {
         0xd6 => Item::Fixed(5),
         0xd7 => Item::Fixed(9),
         0xd8 => Item::Fixed(17),
-        0xdc => Item::Container {
-            len_bytes: 2,
+        // array 16/32, map 16/32: a big-endian count of items (a map's
+        // are key-value pairs) after the tag.
+        0xdc..=0xdf => Item::Container {
+            len_bytes: if marker & 1 == 0 { 2 } else { 4 },
             count: 0,
-            per: 1,
-        },
-        0xdd => Item::Container {
-            len_bytes: 4,
-            count: 0,
-            per: 1,
-        },
-        0xde => Item::Container {
-            len_bytes: 2,
-            count: 0,
-            per: 2,
-        },
-        0xdf => Item::Container {
-            len_bytes: 4,
-            count: 0,
-            per: 2,
+            per: if marker < 0xde { 1 } else { 2 },
         },
     })
 }

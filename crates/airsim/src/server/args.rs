@@ -41,6 +41,14 @@ impl<'a> Args<'a> {
         )
     }
 
+    /// The argument `name` broke a rule: `must` says which.
+    fn must(&self, name: &str, must: &str, v: f64) -> String {
+        format!(
+            "{}: argument {} ({name}) must {must}, got {v}",
+            self.method, self.index
+        )
+    }
+
     fn missing(&self, name: &str) -> String {
         format!("{}: missing argument {} ({name})", self.method, self.index)
     }
@@ -66,10 +74,7 @@ impl<'a> Args<'a> {
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(format!(
-                "{}: argument {} ({name}) must be finite, got {v}",
-                self.method, self.index
-            ))
+            Err(self.must(name, "be finite", v))
         }
     }
 
@@ -79,10 +84,7 @@ impl<'a> Args<'a> {
         if v >= 0.0 {
             Ok(v)
         } else {
-            Err(format!(
-                "{}: argument {} ({name}) must be >= 0 seconds, got {v}",
-                self.method, self.index
-            ))
+            Err(self.must(name, "be >= 0 seconds", v))
         }
     }
 
@@ -91,10 +93,7 @@ impl<'a> Args<'a> {
         if v.fract() == 0.0 && v.abs() < 9.0e15 {
             Ok(v as i64)
         } else {
-            Err(format!(
-                "{}: argument {} ({name}) must be an integer, got {v}",
-                self.method, self.index
-            ))
+            Err(self.must(name, "be an integer", v))
         }
     }
 
