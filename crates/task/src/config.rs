@@ -185,16 +185,26 @@ fn bad(key: &str, problem: impl Into<String>) -> ConfigError {
     }
 }
 
-/// The error for the first of `values` (keys under `table`) that is not a
-/// finite number.
-fn all_finite(table: &str, values: &[(&str, f32)]) -> Result<(), ConfigError> {
-    match values.iter().find(|(_, v)| !v.is_finite()) {
+/// The error for the first of `values` (keys under `table`) that fails
+/// `ok`: "bad value for `table.key`: VALUE: expected EXPECTED".
+pub(crate) fn check_all(
+    table: &str,
+    values: &[(&str, f32)],
+    ok: impl Fn(f32) -> bool,
+    expected: &str,
+) -> Result<(), ConfigError> {
+    match values.iter().find(|(_, v)| !ok(*v)) {
         Some((k, v)) => Err(bad(
             &format!("{table}.{k}"),
-            format!("{v}: expected a finite number"),
+            format!("{v}: expected {expected}"),
         )),
         None => Ok(()),
     }
+}
+
+/// The error for the first of `values` that is not a finite number.
+fn all_finite(table: &str, values: &[(&str, f32)]) -> Result<(), ConfigError> {
+    check_all(table, values, f32::is_finite, "a finite number")
 }
 
 impl TaskConfig {

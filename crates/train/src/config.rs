@@ -207,6 +207,29 @@ fn merge(base: &mut toml::Table, top: toml::Table) {
     }
 }
 
+/// Writes each float that is an `f32` (most config keys) as the `f32`'s
+/// shortest decimal, `0.3` rather than serde's widening to
+/// `0.30000001192092896`; reading it back gives the same `f32`, so a run's
+/// config.toml resumes it exactly. (An `f64` key is left alone unless its
+/// value is exactly an `f32`'s, which only a key written as such a widening
+/// can be.)
+fn shortest_f32s(v: &mut toml::Value) {
+    match v {
+        toml::Value::Float(f) => {
+            let narrow = *f as f32;
+            if narrow.is_finite() && narrow as f64 == *f {
+                *f = narrow
+                    .to_string()
+                    .parse()
+                    .expect("an f32's decimal is a float");
+            }
+        }
+        toml::Value::Array(a) => a.iter_mut().for_each(shortest_f32s),
+        toml::Value::Table(t) => t.iter_mut().for_each(|(_, x)| shortest_f32s(x)),
+        _ => {}
+    }
+}
+
 impl RunConfig {
     /// Parses a TOML run config; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<Self> {
@@ -272,7 +295,9 @@ impl RunConfig {
     }
 
     pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("a RunConfig always serialises")
+        let mut tree = toml::Value::try_from(self).expect("a RunConfig always serialises");
+        shortest_f32s(&mut tree);
+        toml::to_string_pretty(&tree).expect("a RunConfig always serialises")
     }
 
     /// Checks the values serde cannot.
@@ -281,6 +306,7 @@ impl RunConfig {
         self.task.validate()?;
         self.worlds.validate()?;
         self.agent.validate()?;
+        self.servo.validate()?;
         let o = &self.task.observation;
         self.agent.check_replay(o.width * o.height)?;
         let t = &self.train;
@@ -380,6 +406,39 @@ mod tests {
         assert!(RunConfig::from_toml("[servo]\npass_over = false\n", "x.toml").is_ok());
         let e = RunConfig::from_toml("[servo]\npass_over = true\n", "x.toml").unwrap_err();
         assert!(format!("{e:#}").contains("pass_under"), "{e:#}");
+    }
+
+    #[test]
+    fn a_run_config_writes_f32s_short_and_reads_back_equal() {
+        let mut cfg = RunConfig::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/general.toml"
+        )))
+        .unwrap();
+        cfg.agent.learning_rate = 0.000_25;
+        let text = cfg.to_toml();
+        assert!(text.contains("velocity_lag = 0.2\n"), "{text}");
+        assert!(text.contains("learning_rate = 0.00025\n"), "{text}");
+        // No f32 widened to f64's 17 digits (0.30000001192092896) anywhere.
+        let longest_digits = text
+            .split(|c: char| !c.is_ascii_digit())
+            .map(str::len)
+            .max();
+        assert!(longest_digits < Some(12), "{text}");
+        assert_eq!(RunConfig::from_toml(&text, "config.toml").unwrap(), cfg);
+    }
+
+    #[test]
+    fn bad_servo_values_are_named() {
+        for (toml, key, value) in [
+            ("floor_depth = -1.0", "servo.floor_depth", "-1"),
+            ("near_box_height = 1.5", "servo.near_box_height", "1.5"),
+            ("yaw_gain = nan", "servo.yaw_gain", "NaN"),
+        ] {
+            let e = RunConfig::from_toml(&format!("[servo]\n{toml}\n"), "x.toml").unwrap_err();
+            let e = format!("{e:#}");
+            assert!(e.contains(&format!("`{key}`: {value}: expected")), "{e}");
+        }
     }
 
     #[test]

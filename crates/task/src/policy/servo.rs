@@ -13,6 +13,7 @@
 //! nearest action of the table.
 
 use super::Policy;
+use crate::config::{check_all, ConfigError};
 use crate::env::StepInfo;
 use crate::observation::Observation;
 use serde::{Deserialize, Serialize};
@@ -106,6 +107,29 @@ impl Default for ServoConfig {
             yaw_deadband: 0.06,
             retired_pass_over: (),
         }
+    }
+}
+
+impl ServoConfig {
+    /// Checks every gain and threshold, naming the key: the yaw gain
+    /// finite, depths and deadbands finite and >= 0 (`floor_depth` 0 is
+    /// off), box heights fractions of the image.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let gains = skyfollow_sim::keyed!(self: yaw_gain);
+        check_all("servo", &gains, f32::is_finite, "a finite number")?;
+        let at_least_0 = skyfollow_sim::keyed!(self: vertical_deadband, obstacle_distance,
+            ceiling_depth, floor_depth, side_clearance, yaw_deadband);
+        let ok = |v: f32| v.is_finite() && v >= 0.0;
+        check_all("servo", &at_least_0, ok, "a finite number >= 0")?;
+        let heights = skyfollow_sim::keyed!(self: too_close_box_height, near_box_height,
+            far_box_height, hover_box_height, cruise_box_height);
+        let fraction = |v: f32| (0.0..=1.0).contains(&v);
+        check_all(
+            "servo",
+            &heights,
+            fraction,
+            "a box height from 0 to 1 (of the image)",
+        )
     }
 }
 
