@@ -576,14 +576,11 @@ impl Trainer {
         summary.policy = "d3qn".into();
         self.logs.evals.write(&summary)?;
         let (step, now) = (self.state.step, now_secs());
-        for (name, v) in [
-            ("eval/follow_rate", summary.follow_rate),
-            ("eval/mean_return", summary.mean_return),
-            ("eval/tracking_rate", summary.tracking_rate),
-            ("eval/collision_rate", summary.collision_rate),
-            ("eval/person_collision_rate", summary.person_collision_rate),
-        ] {
-            self.logs.events.scalar(name, v as f32, step, now)?;
+        let scalars = skyfollow_sim::keyed!(summary: follow_rate, mean_return, tracking_rate,
+            collision_rate, person_collision_rate);
+        for (name, v) in scalars {
+            let tag = format!("eval/{name}");
+            self.logs.events.scalar(&tag, v as f32, step, now)?;
         }
         let better = match (
             self.state.best_eval_follow_rate,
