@@ -1,4 +1,4 @@
-use super::SMALL;
+use super::{err_text, shape, SMALL};
 use crate::qnet::ObsShape;
 use crate::{Agent, AgentConfig, ExplorationConfig, Policy, TargetUpdate};
 
@@ -160,17 +160,13 @@ fn policy_file_round_trips_and_checks_its_shape() {
         agent.q_values(&obs).unwrap()
     );
     assert_eq!(policy.act(&obs).unwrap(), agent.act_greedy(&obs).unwrap());
-    let other = ObsShape {
-        frames: 4,
-        height: 84,
-        width: 84,
-    };
-    let err = Policy::load(&path, other, 4).err().unwrap().to_string();
+    let other = shape(4, 84, 84);
+    let err = err_text(Policy::load(&path, other, 4));
     assert!(
         err.contains("2x36x36 with 4 actions") && err.contains("4x84x84 with 4 actions"),
         "{err}"
     );
-    let err = Policy::load(&path, SMALL, 8).err().unwrap().to_string();
+    let err = err_text(Policy::load(&path, SMALL, 8));
     assert!(err.contains("8 actions"), "{err}");
     // The header alone says what the file fits; other safetensors files are named as such.
     assert_eq!(Policy::file_shape(&path).unwrap(), (SMALL, 4));
@@ -178,10 +174,10 @@ fn policy_file_round_trips_and_checks_its_shape() {
     let one = vec![("x".to_string(), vec![1], vec![0.5f32])];
     let meta = [("format".to_string(), "other".to_string())].into();
     crate::io::save_f32_tensors(&other_file, &one, meta).unwrap();
-    let err = Policy::file_shape(&other_file).err().unwrap().to_string();
+    let err = err_text(Policy::file_shape(&other_file));
     assert!(err.contains("not a skyfollow D3QN policy"), "{err}");
     std::fs::write(&other_file, b"junk").unwrap();
-    let err = Policy::file_shape(&other_file).err().unwrap().to_string();
+    let err = err_text(Policy::file_shape(&other_file));
     assert!(err.contains("not a safetensors file"), "{err}");
 }
 
@@ -202,18 +198,14 @@ fn a_policy_file_claiming_a_network_too_large_to_build_is_refused_from_its_heade
     .map(|(k, v)| (k.to_string(), v.to_string()))
     .into();
     crate::io::save_f32_tensors(&path, &one, meta).unwrap();
-    let err = Policy::file_shape(&path).err().unwrap().to_string();
+    let err = err_text(Policy::file_shape(&path));
     assert!(
         err.contains("huge.safetensors")
             && err.contains("1x4294967296x42")
             && err.contains("268435456 parameters"),
         "{err}"
     );
-    let shape = ObsShape {
-        frames: 1,
-        height: 4294967296,
-        width: 42,
-    };
+    let shape = shape(1, 4294967296, 42);
     assert!(Policy::load(&path, shape, 3).is_err());
 }
 
@@ -223,24 +215,17 @@ fn checkpoint_of_another_shape_is_refused_and_bad_input_is_named() {
     let dir = tempfile::tempdir().unwrap();
     agent.save_checkpoint(dir.path()).unwrap();
     let mut other = Agent::new(cfg("epsilon"), SMALL, 5, 20, 3).unwrap();
-    let err = other.load_checkpoint(dir.path()).err().unwrap().to_string();
+    let err = err_text(other.load_checkpoint(dir.path()));
     assert!(err.contains("4 actions") && err.contains("5"), "{err}");
     let mut conv = Agent::new(cfg("convergence"), SMALL, 4, 20, 3).unwrap();
     assert!(
         conv.load_checkpoint(dir.path()).is_err(),
         "strategy mismatch refused"
     );
-    let err = agent.act_greedy(&[0u8; 5]).err().unwrap().to_string();
+    let err = err_text(agent.act_greedy(&[0u8; 5]));
     assert!(err.contains("5 bytes, expected 2592"), "{err}");
-    let too_small = ObsShape {
-        frames: 4,
-        height: 20,
-        width: 84,
-    };
-    let err = Agent::new(cfg("epsilon"), too_small, 4, 20, 3)
-        .err()
-        .unwrap()
-        .to_string();
+    let too_small = shape(4, 20, 84);
+    let err = err_text(Agent::new(cfg("epsilon"), too_small, 4, 20, 3));
     assert!(
         err.contains("4x20x84") && err.contains("at least 36"),
         "{err}"
@@ -249,7 +234,7 @@ fn checkpoint_of_another_shape_is_refused_and_bad_input_is_named() {
         gamma: 1.5,
         ..cfg("epsilon")
     };
-    let err = Agent::new(bad, SMALL, 4, 20, 3).err().unwrap().to_string();
+    let err = err_text(Agent::new(bad, SMALL, 4, 20, 3));
     assert!(err.contains("bad value for `agent.gamma`: 1.5"), "{err}");
 }
 

@@ -1,13 +1,27 @@
+use super::err_text;
 use crate::explore::{from_config, Exploration, FixedQ, Vdbe};
 use crate::ExplorationConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+/// A fixed Q source with these Q values and convergence errors.
+fn fixed_q(q: &[f32], errors: &[f32]) -> FixedQ {
+    FixedQ {
+        q: q.to_vec(),
+        errors: errors.to_vec(),
+    }
+}
 
 fn cfg(strategy: &str) -> ExplorationConfig {
     ExplorationConfig {
         strategy: strategy.into(),
         ..ExplorationConfig::default()
     }
+}
+
+/// The strategy `c` names over a run of `total_steps`.
+fn explorer(total_steps: u64, c: ExplorationConfig) -> Box<dyn Exploration> {
+    from_config(&c, total_steps).unwrap()
 }
 
 fn diag(e: &dyn Exploration, name: &str) -> f64 {
@@ -20,18 +34,17 @@ fn diag(e: &dyn Exploration, name: &str) -> f64 {
 
 #[test]
 fn epsilon_decays_linearly_and_explores_at_that_rate() {
-    let c = ExplorationConfig {
-        epsilon_start: 1.0,
-        epsilon_end: 0.1,
-        epsilon_fraction: 0.5,
-        ..cfg("epsilon")
-    };
-    let mut e = from_config(&c, 1000).unwrap();
+    let mut e = explorer(
+        1000,
+        ExplorationConfig {
+            epsilon_start: 1.0,
+            epsilon_end: 0.1,
+            epsilon_fraction: 0.5,
+            ..cfg("epsilon")
+        },
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut q = FixedQ {
-        q: vec![0.0, 3.0, 1.0],
-        errors: vec![],
-    };
+    let mut q = fixed_q(&[0.0, 3.0, 1.0], &[]);
     e.choose(250, 3, &mut q, &mut rng).unwrap();
     assert!((diag(&*e, "epsilon") - 0.55).abs() < 1e-12);
     e.reset_window();
@@ -55,13 +68,15 @@ fn epsilon_decays_linearly_and_explores_at_that_rate() {
 
 #[test]
 fn vdbe_moves_epsilon_towards_f_of_td() {
-    let c = ExplorationConfig {
-        epsilon_start: 1.0,
-        vdbe_delta: 0.2,
-        vdbe_sigma: 1.0,
-        ..cfg("adaptive-epsilon")
-    };
-    let mut e = from_config(&c, 1000).unwrap();
+    let mut e = explorer(
+        1000,
+        ExplorationConfig {
+            epsilon_start: 1.0,
+            vdbe_delta: 0.2,
+            vdbe_sigma: 1.0,
+            ..cfg("adaptive-epsilon")
+        },
+    );
     // f(0) = 0: small errors pull epsilon down geometrically.
     e.observe_td_errors(&[0.0, 0.0]);
     assert!((diag(&*e, "epsilon") - 0.8).abs() < 1e-12);
@@ -75,10 +90,7 @@ fn vdbe_moves_epsilon_towards_f_of_td() {
         e.observe_td_errors(&[0.0]);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let mut q = FixedQ {
-        q: vec![0.0, 0.0, 5.0],
-        errors: vec![],
-    };
+    let mut q = fixed_q(&[0.0, 0.0, 5.0], &[]);
     for _ in 0..100 {
         assert_eq!(e.choose(0, 3, &mut q, &mut rng).unwrap().action, 2);
     }
@@ -86,19 +98,18 @@ fn vdbe_moves_epsilon_towards_f_of_td() {
 
 #[test]
 fn convergence_picks_only_unconverged_actions_before_t_prime_then_greedy() {
-    let c = ExplorationConfig {
-        convergence_fraction: 0.5,
-        convergence_delta: 0.5,
-        convergence_scale: Some(1.0),
-        ..cfg("convergence")
-    };
-    let mut e = from_config(&c, 100).unwrap();
+    let mut e = explorer(
+        100,
+        ExplorationConfig {
+            convergence_fraction: 0.5,
+            convergence_delta: 0.5,
+            convergence_scale: Some(1.0),
+            ..cfg("convergence")
+        },
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     // Actions 1 and 3 unconverged (error >= 0.5); greedy is 0.
-    let mut q = FixedQ {
-        q: vec![9.0, 0.0, 1.0, 2.0],
-        errors: vec![0.1, 0.9, 0.2, 0.5],
-    };
+    let mut q = fixed_q(&[9.0, 0.0, 1.0, 2.0], &[0.1, 0.9, 0.2, 0.5]);
     let mut seen = [0usize; 4];
     for _ in 0..400 {
         let ch = e.choose(10, 4, &mut q, &mut rng).unwrap();
@@ -116,10 +127,7 @@ fn convergence_picks_only_unconverged_actions_before_t_prime_then_greedy() {
     );
     assert!((diag(&*e, "mean_convergence_error") - 0.425).abs() < 1e-6);
     // All converged: greedy.
-    let mut all = FixedQ {
-        q: vec![0.0, 0.0, 4.0, 1.0],
-        errors: vec![0.1; 4],
-    };
+    let mut all = fixed_q(&[0.0, 0.0, 4.0, 1.0], &[0.1; 4]);
     let ch = e.choose(10, 4, &mut all, &mut rng).unwrap();
     assert_eq!((ch.action, ch.explored), (2, false));
     // After T' = 50 steps: greedy even with unconverged actions.
@@ -129,25 +137,21 @@ fn convergence_picks_only_unconverged_actions_before_t_prime_then_greedy() {
 
 #[test]
 fn convergence_running_scale_normalises_and_zero_scale_explores() {
-    let c = ExplorationConfig {
-        convergence_delta: 1.5,
-        convergence_scale_momentum: 0.0,
-        ..cfg("convergence")
-    };
-    let mut e = from_config(&c, 100).unwrap();
+    let mut e = explorer(
+        100,
+        ExplorationConfig {
+            convergence_delta: 1.5,
+            convergence_scale_momentum: 0.0,
+            ..cfg("convergence")
+        },
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(6);
     // Networks identical (all errors 0, scale 0): nothing learned yet, explore.
-    let mut zero = FixedQ {
-        q: vec![1.0, 0.0],
-        errors: vec![0.0, 0.0],
-    };
+    let mut zero = fixed_q(&[1.0, 0.0], &[0.0, 0.0]);
     assert!(e.choose(0, 2, &mut zero, &mut rng).unwrap().explored);
     // Errors scaled by 1000: with momentum 0 the scale is the mean (1000), so
     // normalised errors are 0.2 and 1.8: only action 1 is unconverged.
-    let mut q = FixedQ {
-        q: vec![5.0, 0.0],
-        errors: vec![200.0, 1800.0],
-    };
+    let mut q = fixed_q(&[5.0, 0.0], &[200.0, 1800.0]);
     for _ in 0..50 {
         let ch = e.choose(1, 2, &mut q, &mut rng).unwrap();
         assert_eq!((ch.action, ch.explored), (1, true));
@@ -156,12 +160,12 @@ fn convergence_running_scale_normalises_and_zero_scale_explores() {
 
 #[test]
 fn exploration_state_round_trips_and_bad_names_are_named() {
-    let mut e = from_config(&cfg("adaptive-epsilon"), 10).unwrap();
+    let mut e = explorer(10, cfg("adaptive-epsilon"));
     e.observe_td_errors(&[0.3]);
-    let mut f = from_config(&cfg("adaptive-epsilon"), 10).unwrap();
+    let mut f = explorer(10, cfg("adaptive-epsilon"));
     f.load_state(&e.state()).unwrap();
     assert_eq!(e.diagnostics(), f.diagnostics());
-    let err = from_config(&cfg("softmax"), 10).err().unwrap().to_string();
+    let err = err_text(from_config(&cfg("softmax"), 10));
     assert!(
         err.contains("\"softmax\"") && err.contains("epsilon, adaptive-epsilon, convergence"),
         "{err}"

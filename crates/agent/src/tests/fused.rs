@@ -1,6 +1,7 @@
 //! The fused CPU learner against candle's graph (the reference).
 
 use super::learner::{batch_for, learner_for};
+use super::shape;
 use crate::learner::LearnerKind;
 use crate::qnet::ObsShape;
 use crate::replay::Batch;
@@ -117,36 +118,20 @@ fn check_gradients_with(
 #[test]
 fn fused_gradients_match_candle_at_84x84() {
     // The network's own conv shapes: 8x8/4 on 84, 4x4/2 on 20, 3x3/1 on 9.
-    let s = ObsShape {
-        frames: 4,
-        height: 84,
-        width: 84,
-    };
+    let s = shape(4, 84, 84);
     check_gradients(s, 8, 4, 1);
 }
 
 #[test]
 fn fused_gradients_match_candle_on_odd_shapes_and_batch_1() {
     // 45x39: (45-8) and (39-8) not divisible by 4, later layers odd too; 3 frames.
-    let odd = ObsShape {
-        frames: 3,
-        height: 45,
-        width: 39,
-    };
+    let odd = shape(3, 45, 39);
     check_gradients(odd, 5, 1, 2);
     check_gradients(odd, 5, 5, 3);
     // 42x42 (the quickstart) and the smallest input, 36x36, with one action.
-    let quick = ObsShape {
-        frames: 4,
-        height: 42,
-        width: 42,
-    };
+    let quick = shape(4, 42, 42);
     check_gradients(quick, 8, 3, 4);
-    let tiny = ObsShape {
-        frames: 1,
-        height: 36,
-        width: 37,
-    };
+    let tiny = shape(1, 36, 37);
     check_gradients(tiny, 1, 2, 5);
 }
 
@@ -160,11 +145,7 @@ fn fused_imitation_term_matches_candle() {
         imitation_margin: 0.8,
         ..EXACT.clone()
     };
-    let quick = ObsShape {
-        frames: 4,
-        height: 42,
-        width: 42,
-    };
+    let quick = shape(4, 42, 42);
     let labels = [3, NO_LABEL, 0, 7, NO_LABEL, 5];
     check_gradients_with(&cfg, quick, 8, labels.len(), 11, &labels);
     // A label equal to the sample's action, and a batch with no label at all.
@@ -404,11 +385,7 @@ fn bf16_gradients_stay_close_to_f32_and_its_loss_falls() {
     if !amx_here() {
         return;
     }
-    let shape = ObsShape {
-        frames: 4,
-        height: 42,
-        width: 42,
-    };
+    let shape = shape(4, 42, 42);
     let cfg = AgentConfig {
         learning_rate: 1e-3,
         ..EXACT.clone()
@@ -424,11 +401,7 @@ fn bf16_gradients_follow_f32_at_84x84_and_batch_1() {
     }
     // The full-size network (conv1 chunks, every tile edge) and a batch of
     // one (one thread's half of the images is empty).
-    let big = ObsShape {
-        frames: 4,
-        height: 84,
-        width: 84,
-    };
+    let big = shape(4, 84, 84);
     for (shape, n) in [(big, 4), (super::SMALL, 1)] {
         bf16_against_f32(&EXACT, shape, n, 9, 2);
     }

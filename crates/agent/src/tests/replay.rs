@@ -8,6 +8,18 @@ fn px(ep: u8, t: u8) -> [u8; 1] {
     [ep * 50 + t]
 }
 
+/// The frame bytes a sampled (normalised) observation was built from.
+fn bytes(obs: &[f32]) -> Vec<u8> {
+    obs.iter().map(|v| (v * 255.0).round() as u8).collect()
+}
+
+/// Where `buf` is saved in `dir` (as `replay.safetensors`).
+fn saved(buf: &ReplayBuffer, dir: &tempfile::TempDir) -> std::path::PathBuf {
+    let path = dir.path().join("replay.safetensors");
+    buf.save(&path).unwrap();
+    path
+}
+
 fn fill(buf: &mut ReplayBuffer, episodes: &[usize]) {
     for (ep, len) in episodes.iter().enumerate() {
         buf.push_reset(&px(ep as u8, 0)).unwrap();
@@ -31,24 +43,16 @@ fn stacks_repeat_the_first_frame_and_never_mix_episodes() {
     fill(&mut buf, &[5, 2, 6]);
     let mut out = [0u8; 4];
     // Absolute indices: episode 0 at 0..=5, episode 1 at 6..=8, episode 2 at 9..=15.
-    buf.stack_u8(0, &mut out);
-    assert_eq!(
-        out,
-        [0, 0, 0, 0],
-        "reset stack = k copies of the first frame"
-    );
-    buf.stack_u8(2, &mut out);
-    assert_eq!(out, [0, 0, 1, 2]);
-    buf.stack_u8(5, &mut out);
-    assert_eq!(out, [2, 3, 4, 5]);
-    buf.stack_u8(7, &mut out);
-    assert_eq!(
-        out,
-        [50, 50, 50, 51],
-        "episode 1 does not reach into episode 0"
-    );
-    buf.stack_u8(10, &mut out);
-    assert_eq!(out, [100, 100, 100, 101]);
+    for (index, want, why) in [
+        (0, [0, 0, 0, 0], "reset stack = k copies of the first frame"),
+        (2, [0, 0, 1, 2], "within episode 0"),
+        (5, [2, 3, 4, 5], "within episode 0"),
+        (7, [50, 50, 50, 51], "episode 1 never reaches episode 0"),
+        (10, [100, 100, 100, 101], "within episode 2"),
+    ] {
+        buf.stack_u8(index, &mut out);
+        assert_eq!(out, want, "stack at {index}: {why}");
+    }
 }
 
 #[test]
@@ -58,14 +62,8 @@ fn sampled_transitions_stay_inside_one_episode() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let b = buf.sample(200, &mut rng).unwrap();
     for i in 0..200 {
-        let obs: Vec<u8> = b.obs[i * 3..i * 3 + 3]
-            .iter()
-            .map(|v| (v * 255.0).round() as u8)
-            .collect();
-        let next: Vec<u8> = b.next_obs[i * 3..i * 3 + 3]
-            .iter()
-            .map(|v| (v * 255.0).round() as u8)
-            .collect();
+        let obs = bytes(&b.obs[i * 3..i * 3 + 3]);
+        let next = bytes(&b.next_obs[i * 3..i * 3 + 3]);
         let ep = next[2] / 50;
         assert!(
             obs.iter().chain(&next).all(|v| v / 50 == ep),
@@ -89,10 +87,7 @@ fn wrapped_ring_never_builds_stacks_from_overwritten_frames() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let b = buf.sample(100, &mut rng).unwrap();
     for i in 0..100 {
-        let obs: Vec<u8> = b.obs[i * 4..i * 4 + 4]
-            .iter()
-            .map(|v| (v * 255.0).round() as u8)
-            .collect();
+        let obs = bytes(&b.obs[i * 4..i * 4 + 4]);
         assert!(
             obs.windows(2).all(|w| w[1] == w[0] + 1),
             "stack not consecutive: {obs:?}"
@@ -113,8 +108,7 @@ fn sampling_is_seeded_and_save_load_round_trips() {
         }
     }
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("replay.safetensors");
-    buf.save(&path).unwrap();
+    let path = saved(&buf, &dir);
     let mut back = ReplayBuffer::new(2, 6, 50);
     back.load(&path).unwrap();
     let a = buf.sample(16, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
@@ -151,8 +145,7 @@ fn a_saved_position_past_the_frames_held_is_refused() {
         buf.push_step(0, 0.0, &[t; 6], false, false).unwrap();
     }
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("replay.safetensors");
-    buf.save(&path).unwrap();
+    let path = saved(&buf, &dir);
     let bytes = std::fs::read(&path).unwrap();
     let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
@@ -212,8 +205,7 @@ fn labels_follow_their_transition_through_save_and_wrap() {
     assert_eq!(buf.max_action(), Some(14));
 
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("replay.safetensors");
-    buf.save(&path).unwrap();
+    let path = saved(&buf, &dir);
     let mut back = ReplayBuffer::new(1, 1, 6);
     back.load(&path).unwrap();
     let c = back.sample(64, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
