@@ -93,24 +93,52 @@ fn fails_in_time<T: std::fmt::Debug, E: std::fmt::Display>(
     }
 }
 
+/// Checks that the error `e` names every one of `words`.
+fn assert_names(e: &str, words: &[&str]) {
+    assert!(words.iter().all(|w| e.contains(w)), "{e}");
+}
+
+/// A fake server that reads one request and hands its id to `answer`.
+fn fake_answering(answer: impl FnOnce(TcpStream, u32) + Send + 'static) -> String {
+    fake(move |mut s, mut d| {
+        if let Some((id, _)) = read_request(&mut s, &mut d) {
+            answer(s, id);
+        }
+    })
+}
+
+/// A fake server that reads one request, writes `bytes` and then stalls.
+fn fake_stalling(bytes: &'static [u8]) -> String {
+    fake(move |mut s, mut d| {
+        let _ = read_request(&mut s, &mut d);
+        let _ = s.write_all(bytes);
+        std::thread::sleep(SERVER_LIFE);
+    })
+}
+
+/// A fake server that answers every request with `result`.
+fn fake_always(result: Value) -> String {
+    fake(move |mut s, mut d| {
+        while let Some((id, _)) = read_request(&mut s, &mut d) {
+            if s.write_all(&response(id, result.clone())).is_err() {
+                return;
+            }
+        }
+    })
+}
+
 #[test]
 fn a_server_that_never_answers_is_a_timeout_naming_the_call() {
-    let addr = fake(|mut s, mut d| {
-        let _ = read_request(&mut s, &mut d);
-        std::thread::sleep(SERVER_LIFE);
-    });
+    let addr = fake_stalling(&[]);
     let e = fails_in_time(|| client(&addr).ping());
-    assert!(e.contains("`ping` got no answer within 500ms"), "{e}");
+    assert_names(&e, &["`ping` got no answer within 500ms"]);
 }
 
 #[test]
 fn a_message_trickled_forever_still_times_out_at_the_deadline() {
     // A byte every 50 ms of an image that claims 1 MB: every read succeeds,
     // none completes the message.
-    let addr = fake(|mut s, mut d| {
-        let Some((id, _)) = read_request(&mut s, &mut d) else {
-            return;
-        };
+    let addr = fake_answering(|mut s, id| {
         let mut head = vec![0x94, 0x01];
         rmp::encode::write_uint(&mut head, id as u64).unwrap();
         head.extend_from_slice(&[0xc0, 0xc6, 0x00, 0x10, 0x00, 0x00]);
@@ -121,78 +149,44 @@ fn a_message_trickled_forever_still_times_out_at_the_deadline() {
         }
     });
     let e = fails_in_time(|| client(&addr).sim_get_image("0", 0));
-    assert!(
-        e.contains("`simGetImage` got no answer within 500ms"),
-        "{e}"
-    );
+    assert_names(&e, &["`simGetImage` got no answer within 500ms"]);
 }
 
 #[test]
 fn a_server_closing_mid_answer_is_a_clear_error() {
-    let addr = fake(|mut s, mut d| {
-        let Some((id, _)) = read_request(&mut s, &mut d) else {
-            return;
-        };
+    let addr = fake_answering(|mut s, id| {
         let full = response(id, Value::from("a long enough string result"));
         let _ = s.write_all(&full[..full.len() / 2]);
     });
     let e = fails_in_time(|| client(&addr).ping());
-    assert!(
-        e.contains("closed the connection in the middle of a message"),
-        "{e}"
-    );
+    assert_names(&e, &["closed the connection in the middle of a message"]);
 }
 
 #[test]
 fn answers_of_the_wrong_type_name_the_call_and_the_type() {
-    let addr = fake(|mut s, mut d| {
-        while let Some((id, _)) = read_request(&mut s, &mut d) {
-            if s.write_all(&response(id, Value::from("nonsense"))).is_err() {
-                return;
-            }
-        }
-    });
+    let addr = fake_always(Value::from("nonsense"));
     let mut c = client(&addr);
     let e = fails_in_time(|| c.ping());
-    assert!(e.contains("`ping`") && e.contains("expected bool"), "{e}");
+    assert_names(&e, &["`ping`", "expected bool"]);
     let e = fails_in_time(|| c.get_multirotor_state());
-    assert!(
-        e.contains("`getMultirotorState`") && e.contains("expected MultirotorState"),
-        "{e}"
-    );
+    assert_names(&e, &["`getMultirotorState`", "expected MultirotorState"]);
     let e = fails_in_time(|| c.sim_get_images(&[]));
-    assert!(
-        e.contains("`simGetImages`") && e.contains("expected Vec<ImageResponse>,"),
-        "{e}"
-    );
+    assert_names(&e, &["`simGetImages`", "expected Vec<ImageResponse>,"]);
 }
 
 #[test]
 fn garbage_from_the_server_is_a_malformed_stream() {
-    let addr = fake(|mut s, mut d| {
-        let _ = read_request(&mut s, &mut d);
-        let _ = s.write_all(&[0xc1, 0xc1, 0xc1]);
-        std::thread::sleep(SERVER_LIFE);
-    });
+    let addr = fake_stalling(&[0xc1, 0xc1, 0xc1]);
     let e = fails_in_time(|| client(&addr).ping());
-    assert!(
-        e.contains("malformed msgpack-RPC frame") && e.contains("0xc1"),
-        "{e}"
-    );
+    assert_names(&e, &["malformed msgpack-RPC frame", "0xc1"]);
 }
 
 #[test]
 fn the_backend_refuses_a_server_that_answers_nonsense_at_connect() {
-    let addr = fake(|mut s, mut d| {
-        while let Some((id, _)) = read_request(&mut s, &mut d) {
-            if s.write_all(&response(id, Value::from(42))).is_err() {
-                return;
-            }
-        }
-    });
+    let addr = fake_always(Value::from(42));
     let cfg = quick(&addr);
     let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
-    assert!(e.contains(&addr) && e.contains("`ping`"), "{e}");
+    assert_names(&e, &[addr.as_str(), "`ping`"]);
 }
 
 /// A proxy in front of a real server that passes everything through but
@@ -206,32 +200,20 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
         // Client to server: note each request's method, then pass the bytes
         // on (in that order: the answer may come back before a later note).
         std::thread::spawn(move || {
-            c_in.set_read_timeout(Some(SERVER_LIFE)).unwrap();
-            let mut buf = [0u8; 65536];
-            while let Ok(n) = c_in.read(&mut buf) {
-                if n == 0 {
-                    break;
-                }
-                from_client.feed(&buf[..n]);
+            each_chunk(&mut c_in, |bytes| {
+                from_client.feed(bytes);
                 while let Ok(Some(Message::Request { id, method, .. })) = from_client.next_message()
                 {
                     seen.lock().unwrap().insert(id, method);
                 }
-                if s_out.write_all(&buf[..n]).is_err() {
-                    break;
-                }
-            }
+                s_out.write_all(bytes).is_ok()
+            });
         });
         // Server to client: re-encode each answer, lying about `method`.
         let mut to_client = client;
         let mut d = Decoder::new(Limits::default());
-        server.set_read_timeout(Some(SERVER_LIFE)).unwrap();
-        let mut buf = [0u8; 65536];
-        while let Ok(n) = server.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            d.feed(&buf[..n]);
+        each_chunk(&mut server, |bytes| {
+            d.feed(bytes);
             while let Ok(Some(Message::Response { id, error, result })) = d.next_message() {
                 let asked = id.and_then(|i| ids.lock().unwrap().get(&i).cloned());
                 let result = if asked.as_deref() == Some(method) {
@@ -242,11 +224,24 @@ fn lying_proxy(server: String, method: &'static str, lie: Value) -> String {
                 let mut out = Vec::new();
                 Message::Response { id, error, result }.encode(&mut out);
                 if to_client.write_all(&out).is_err() {
-                    return;
+                    return false;
                 }
             }
-        }
+            true
+        });
     })
+}
+
+/// Reads `from` (each read waiting at most the server's life) until it
+/// closes, handing each chunk read to `chunk`, which says whether to go on.
+fn each_chunk(from: &mut TcpStream, mut chunk: impl FnMut(&[u8]) -> bool) {
+    from.set_read_timeout(Some(SERVER_LIFE)).unwrap();
+    let mut buf = [0u8; 65536];
+    while let Ok(n) = from.read(&mut buf) {
+        if n == 0 || !chunk(&buf[..n]) {
+            break;
+        }
+    }
 }
 
 #[test]
@@ -277,10 +272,7 @@ fn the_backend_refuses_images_of_another_size_than_the_camera() {
     let cfg = quick(&addr);
     // The camera is learnt from the first image at connect.
     let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
-    assert!(
-        e.contains("4294967295x4294967295") && e.contains("at most 4096"),
-        "{e}"
-    );
+    assert_names(&e, &["4294967295x4294967295", "at most 4096"]);
     drop(h);
 }
 

@@ -20,6 +20,13 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Checks that the command failed, naming every one of `words` on stderr.
+fn assert_refused(o: &Output, words: &[&str]) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "{err}");
+    assert!(words.iter().all(|w| err.contains(w)), "{err}");
+}
+
 #[test]
 fn detectors_that_need_the_simulator_or_do_not_exist_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
@@ -27,44 +34,28 @@ fn detectors_that_need_the_simulator_or_do_not_exist_are_clear_errors() {
         &["detect", "--detector", "ground-truth", "a.png"],
         dir.path(),
     );
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("segmentation") && stderr(&o).contains("--detector ssdlite"),
-        "{}",
-        stderr(&o)
-    );
+    assert_refused(&o, &["segmentation", "--detector ssdlite"]);
     let o = skyfollow(&["detect", "--detector", "yolo", "a.png"], dir.path());
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("unknown detector \"yolo\""),
-        "{}",
-        stderr(&o)
-    );
+    assert_refused(&o, &["unknown detector \"yolo\""]);
 }
 
 #[test]
 fn ssdlite_without_its_model_or_feature_says_what_to_do() {
     let dir = tempfile::tempdir().unwrap();
     let o = skyfollow(&["detect", "a.png"], dir.path());
-    assert!(!o.status.success());
     let want = if cfg!(feature = "ssdlite") {
         "skyfollow models fetch ssdlite"
     } else {
         "--features ssdlite"
     };
-    assert!(stderr(&o).contains(want), "{}", stderr(&o));
+    assert_refused(&o, &[want]);
 }
 
 #[test]
 fn unknown_models_are_listed_and_list_shows_where_models_go() {
     let dir = tempfile::tempdir().unwrap();
     let o = skyfollow(&["models", "fetch", "yolo"], dir.path());
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("unknown model \"yolo\": expected one of ssdlite"),
-        "{}",
-        stderr(&o)
-    );
+    assert_refused(&o, &["unknown model \"yolo\": expected one of ssdlite"]);
     // The default directory is the per-user cache, wherever the command runs.
     let cache = dir.path().join("xdg");
     let o = Command::new(env!("CARGO_BIN_EXE_skyfollow"))
@@ -261,16 +252,10 @@ fn bench_detect_world_refuses_bad_bands_and_the_reference_itself() {
         ],
         dir.path(),
     );
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("reference itself"), "{}", stderr(&o));
+    assert_refused(&o, &["reference itself"]);
     let o = skyfollow(
         &["bench", "detect", "--world", "tiny", "--bands", "8,4"],
         dir.path(),
     );
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("--bands") && stderr(&o).contains("increasing"),
-        "{}",
-        stderr(&o)
-    );
+    assert_refused(&o, &["--bands", "increasing"]);
 }

@@ -94,12 +94,6 @@ mod tests {
     /// Counts its calls and returns one whole-frame box per scene channel.
     struct Counting(usize);
     impl Detector for Counting {
-        fn name(&self) -> &str {
-            "counting"
-        }
-        fn required_images(&self) -> &[ImageType] {
-            &[ImageType::Scene]
-        }
         fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>, DetectError> {
             self.0 += 1;
             let scene = frame
@@ -114,6 +108,12 @@ mod tests {
                 };
                 scene.channels
             ])
+        }
+        fn name(&self) -> &str {
+            "counting"
+        }
+        fn required_images(&self) -> &[ImageType] {
+            &[ImageType::Scene]
         }
     }
 

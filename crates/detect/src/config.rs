@@ -155,9 +155,14 @@ impl SsdliteConfig {
 mod tests {
     use super::*;
 
+    /// The config that the TOML table `text` gives.
+    fn parse(text: &str) -> SsdliteConfig {
+        toml::from_str(text).unwrap()
+    }
+
     #[test]
     fn empty_table_gives_the_documented_defaults() {
-        let config: SsdliteConfig = toml::from_str("").unwrap();
+        let config = parse("");
         assert_eq!(config, SsdliteConfig::default());
         assert_eq!(config.graph.input, "Preprocessor/sub");
         assert_eq!(config.box_scale_factors, [10.0, 10.0, 5.0, 5.0]);
@@ -166,10 +171,9 @@ mod tests {
 
     #[test]
     fn partial_tables_override_only_what_they_name() {
-        let config: SsdliteConfig = toml::from_str(
+        let config = parse(
             "score_threshold = 0.3\nscore_converter = \"softmax\"\n[anchors]\nmin_scale = 0.1\n",
-        )
-        .unwrap();
+        );
         assert_eq!(config.score_threshold, 0.3);
         assert_eq!(config.score_converter, ScoreConverter::Softmax);
         assert_eq!(config.anchors.min_scale, 0.1);

@@ -211,48 +211,37 @@ mod tests {
         }
     }
 
+    fn anchor(cy: f32, cx: f32, h: f32, w: f32) -> Anchor {
+        Anchor { cy, cx, h, w }
+    }
+
     fn close(a: [f32; 4], b: [f32; 4]) -> bool {
         a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5)
     }
 
     #[test]
     fn zero_encoding_decodes_to_the_anchor_itself() {
-        let anchor = Anchor {
-            cy: 0.4,
-            cx: 0.3,
-            h: 0.2,
-            w: 0.1,
-        };
-        let b = decode_box([0.0; 4], &anchor, [10.0, 10.0, 5.0, 5.0]);
+        let a = anchor(0.4, 0.3, 0.2, 0.1);
+        let b = decode_box([0.0; 4], &a, [10.0, 10.0, 5.0, 5.0]);
         assert!(close(b, [0.25, 0.3, 0.35, 0.5]), "{b:?}");
     }
 
     #[test]
     fn encoding_shifts_and_scales_by_the_scale_factors() {
-        let anchor = Anchor {
-            cy: 0.5,
-            cx: 0.5,
-            h: 0.2,
-            w: 0.4,
-        };
+        let a = anchor(0.5, 0.5, 0.2, 0.4);
         // ty = 10 * 0.25 moves the centre down by a quarter of the anchor
         // height; tx = -10 * 0.5 left by half its width; th = 5 * ln 2
         // doubles the height; tw = 0 keeps the width.
         let enc = [2.5, -5.0, 5.0 * std::f32::consts::LN_2, 0.0];
-        let b = decode_box(enc, &anchor, [10.0, 10.0, 5.0, 5.0]);
+        let b = decode_box(enc, &a, [10.0, 10.0, 5.0, 5.0]);
         // centre (cx, cy) = (0.5 - 0.2, 0.5 + 0.05), size (w, h) = (0.4, 0.4)
         assert!(close(b, [0.1, 0.35, 0.5, 0.75]), "{b:?}");
     }
 
     #[test]
     fn huge_size_encodings_stay_finite() {
-        let anchor = Anchor {
-            cy: 0.5,
-            cx: 0.5,
-            h: 0.1,
-            w: 0.1,
-        };
-        let b = decode_box([0.0, 0.0, 1e6, 1e6], &anchor, [1.0; 4]);
+        let a = anchor(0.5, 0.5, 0.1, 0.1);
+        let b = decode_box([0.0, 0.0, 1e6, 1e6], &a, [1.0; 4]);
         assert!(b.iter().all(|v| v.is_finite()), "{b:?}");
     }
 
@@ -294,24 +283,9 @@ mod tests {
 
     fn hand_made() -> (Vec<Anchor>, SsdliteConfig) {
         let anchors = vec![
-            Anchor {
-                cy: 0.5,
-                cx: 0.25,
-                h: 0.4,
-                w: 0.2,
-            },
-            Anchor {
-                cy: 0.5,
-                cx: 0.27,
-                h: 0.4,
-                w: 0.2,
-            },
-            Anchor {
-                cy: 0.2,
-                cx: 0.8,
-                h: 0.2,
-                w: 0.2,
-            },
+            anchor(0.5, 0.25, 0.4, 0.2),
+            anchor(0.5, 0.27, 0.4, 0.2),
+            anchor(0.2, 0.8, 0.2, 0.2),
         ];
         (anchors, SsdliteConfig::default())
     }

@@ -98,6 +98,14 @@ mod tests {
         img
     }
 
+    /// The first channel of each pixel of `out`, back in 0..=255.
+    fn first_channel(out: &[f32]) -> Vec<f32> {
+        out.iter()
+            .step_by(3)
+            .map(|v| ((v + 1.0) * 127.5).round())
+            .collect()
+    }
+
     #[test]
     fn same_size_only_rescales_to_minus_one_one() {
         let img = image(3, 2, 3, |x, y, c| [0, 255, 51][(x + y + c) % 3]);
@@ -122,11 +130,7 @@ mod tests {
         let img = image(4, 4, 3, |x, y, _| (10 * x + 50 * y) as u8);
         let mut out = Vec::new();
         preprocess_into(&img, 2, 2, &mut out).unwrap();
-        let got: Vec<f32> = out
-            .iter()
-            .step_by(3)
-            .map(|v| ((v + 1.0) * 127.5).round())
-            .collect();
+        let got = first_channel(&out);
         assert_eq!(got, vec![0.0, 20.0, 100.0, 120.0]);
     }
 
@@ -136,11 +140,7 @@ mod tests {
         let mut out = Vec::new();
         preprocess_into(&img, 4, 1, &mut out).unwrap();
         // Source coordinates 0, 0.5, 1, 1.5 (clamped to pixel 1): alpha ignored.
-        let got: Vec<f32> = out
-            .iter()
-            .step_by(3)
-            .map(|v| ((v + 1.0) * 127.5).round())
-            .collect();
+        let got = first_channel(&out);
         assert_eq!(got, vec![0.0, 100.0, 200.0, 200.0]);
         assert_eq!(out.len(), 12);
     }

@@ -24,6 +24,11 @@ fn env_with(
     .unwrap()
 }
 
+/// How each episode of `s` ended.
+fn ends(s: &skyfollow_task::EvalSummary) -> Vec<skyfollow_task::EpisodeEnd> {
+    s.per_episode.iter().map(|ep| ep.end).collect()
+}
+
 #[test]
 fn flying_into_a_wall_terminates_with_minus_ten() {
     let mut e = env("tiny", TaskConfig::default());
@@ -198,9 +203,7 @@ fn walking_into_the_person_is_a_person_collision_and_a_budget_run_truncates() {
     let mut servo = ServoPolicy::new(Default::default(), commands, 20.0);
     let s = evaluate(&mut e, &mut servo, 3, 1000, |_| {}).unwrap();
     assert!(
-        s.per_episode
-            .iter()
-            .any(|ep| ep.end == EpisodeEnd::PersonCollision),
+        ends(&s).contains(&EpisodeEnd::PersonCollision),
         "{:?}",
         s.per_episode
     );
@@ -212,10 +215,7 @@ fn walking_into_the_person_is_a_person_collision_and_a_budget_run_truncates() {
     };
     let mut e = env("hallway", task);
     let s = evaluate(&mut e, &mut Always(4), 2, 3, |_| {}).unwrap();
-    assert!(s
-        .per_episode
-        .iter()
-        .all(|ep| ep.end == EpisodeEnd::Truncated));
+    assert!(ends(&s).iter().all(|&end| end == EpisodeEnd::Truncated));
     assert_eq!(s.collision_rate, 0.0);
 }
 
@@ -291,9 +291,7 @@ fn the_pass_under_servo_lets_the_person_walk_beneath_it() {
     // 42x42 and 600 steps each episode holds several turn-backs.
     let s = pass_under_servo_episodes("hallway", Default::default());
     assert!(
-        s.per_episode
-            .iter()
-            .all(|ep| ep.end == EpisodeEnd::Truncated),
+        ends(&s).iter().all(|&end| end == EpisodeEnd::Truncated),
         "{:?}",
         s.per_episode
     );

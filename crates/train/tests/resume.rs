@@ -26,6 +26,16 @@ fn small_config() -> RunConfig {
     cfg
 }
 
+/// [`small_config`] with the servo as teacher: it flies the episodes that
+/// start in the first `fraction` of the run, each with `probability`.
+fn servo_taught(fraction: f64, probability: f64) -> RunConfig {
+    let mut cfg = small_config();
+    cfg.train.teacher = "servo".into();
+    cfg.train.teacher_fraction = fraction;
+    cfg.train.teacher_probability = probability;
+    cfg
+}
+
 fn run_pair(strategy: &str) {
     let mut cfg = small_config();
     cfg.agent.exploration.strategy = strategy.into();
@@ -93,10 +103,7 @@ fn resume_is_exact_with_convergence() {
 /// agent the rest; resume stays exact with one mid-episode.
 #[test]
 fn teacher_episodes_are_marked_and_resume_is_exact() {
-    let mut cfg = small_config();
-    cfg.train.teacher = "servo".into();
-    cfg.train.teacher_fraction = 0.5;
-    cfg.train.teacher_probability = 1.0;
+    let cfg = servo_taught(0.5, 1.0);
     check_exact(cfg.clone(), "epsilon with a teacher");
     let dir = tempfile::tempdir().unwrap();
     start(dir.path(), cfg, TrainOptions::default()).unwrap();
@@ -117,10 +124,7 @@ fn teacher_episodes_are_marked_and_resume_is_exact() {
 /// stays exact (the teacher's state follows the replayed episode).
 #[test]
 fn every_step_labels_with_imitation_resume_exactly() {
-    let mut cfg = small_config();
-    cfg.train.teacher = "servo".into();
-    cfg.train.teacher_fraction = 0.8;
-    cfg.train.teacher_probability = 0.3;
+    let mut cfg = servo_taught(0.8, 0.3);
     cfg.train.teacher_labels = "every-step".into();
     cfg.agent.imitation_weight = 1.0;
     check_exact(cfg, "every-step labels");

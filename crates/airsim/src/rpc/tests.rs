@@ -58,6 +58,15 @@ fn encode_all(messages: &[Message]) -> Vec<u8> {
     out
 }
 
+/// The default limits with 1 MiB messages nested at most `max_depth` deep.
+fn limits(max_depth: usize) -> Limits {
+    Limits {
+        max_message_bytes: 1 << 20,
+        max_depth,
+        ..Limits::default()
+    }
+}
+
 #[test]
 fn every_message_shape_round_trips() {
     for m in samples() {
@@ -127,11 +136,7 @@ fn many_frames_in_one_read_decode() {
 
 #[test]
 fn absurd_lengths_are_rejected_before_allocating() {
-    let limits = Limits {
-        max_message_bytes: 1 << 20,
-        max_depth: 8,
-        ..Limits::default()
-    };
+    let limits = limits(8);
     // An array header claiming 4 billion entries.
     let mut d = Decoder::new(limits);
     d.feed(&[0xdd, 0xff, 0xff, 0xff, 0xff]);
@@ -177,11 +182,7 @@ fn a_message_of_more_values_than_the_limit_is_rejected_before_decoding() {
 
 #[test]
 fn absurd_depth_is_rejected() {
-    let limits = Limits {
-        max_message_bytes: 1 << 20,
-        max_depth: 16,
-        ..Limits::default()
-    };
+    let limits = limits(16);
     let mut d = Decoder::new(limits);
     d.feed(&[0x91; 100_000]);
     assert!(matches!(

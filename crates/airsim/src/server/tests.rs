@@ -474,6 +474,14 @@ fn malformed_frames_and_absurd_lengths_get_errors_and_others_are_still_served() 
     );
 }
 
+/// The error's text of connecting with `cfg`, which must fail.
+fn connect_error(cfg: AirSimConfig) -> String {
+    match AirSimClient::connect(cfg) {
+        Ok(_) => panic!("connected"),
+        Err(e) => e.to_string(),
+    }
+}
+
 #[test]
 fn nothing_listening_is_a_clear_error() {
     // Bind and drop to find a port with nothing on it.
@@ -488,10 +496,7 @@ fn nothing_listening_is_a_clear_error() {
         backoff_s: 0.01,
         ..Default::default()
     };
-    let e = AirSimClient::connect(cfg)
-        .err()
-        .expect("nothing listens")
-        .to_string();
+    let e = connect_error(cfg);
     assert!(
         e.contains(&format!("no AirSim server at 127.0.0.1:{port}")),
         "{e}"
@@ -500,13 +505,10 @@ fn nothing_listening_is_a_clear_error() {
         e.contains("connection refused; start one or run `skyfollow serve`"),
         "{e}"
     );
-    let e = AirSimClient::connect(AirSimConfig {
+    let e = connect_error(AirSimConfig {
         addr: "nonsense".into(),
         ..Default::default()
-    })
-    .err()
-    .unwrap()
-    .to_string();
+    });
     assert!(e.contains("expected HOST:PORT"), "{e}");
 }
 

@@ -741,37 +741,43 @@ mod tests {
         assert_eq!(w.ground_height(15.3, 11.0), 0.0);
     }
 
-    fn err_of(text: &str) -> String {
-        World::from_toml(text, "bad.toml").unwrap_err().to_string()
+    /// Checks that loading `text` as `bad.toml` fails, naming every one of
+    /// `words`.
+    fn assert_refused(text: &str, words: &[&str]) {
+        let e = World::from_toml(text, "bad.toml").unwrap_err().to_string();
+        assert!(words.iter().all(|w| e.contains(w)), "{e}");
     }
 
     #[test]
     fn unknown_key_names_file_and_key() {
         let text = BUILTIN[2].1.replace("[room]", "[room]\nsizee = 3");
-        let e = err_of(&text);
-        assert!(e.contains("bad.toml") && e.contains("sizee"), "{e}");
+        assert_refused(&text, &["bad.toml", "sizee"]);
     }
 
     #[test]
     fn bad_values_name_key_and_expectation() {
         let tiny = BUILTIN[2].1;
-        let e = err_of(&tiny.replace("size = [12.0, 3.0, 3.0]", "size = [12.0, -3.0, 3.0]"));
-        assert!(
-            e.contains("bad.toml") && e.contains("room.size[1]") && e.contains("positive"),
-            "{e}"
+        assert_refused(
+            &tiny.replace("size = [12.0, 3.0, 3.0]", "size = [12.0, -3.0, 3.0]"),
+            &["bad.toml", "room.size[1]", "positive"],
         );
-        let e = err_of(&tiny.replace("material = \"protrusion\"", "material = \"glass\""));
-        assert!(e.contains("box[0].material") && e.contains("glass"), "{e}");
-        let e = err_of(&tiny.replace("mode = \"ping-pong\"", "mode = \"zigzag\""));
-        assert!(e.contains("route.mode") && e.contains("zigzag"), "{e}");
+        assert_refused(
+            &tiny.replace("material = \"protrusion\"", "material = \"glass\""),
+            &["box[0].material", "glass"],
+        );
+        assert_refused(
+            &tiny.replace("mode = \"ping-pong\"", "mode = \"zigzag\""),
+            &["route.mode", "zigzag"],
+        );
         // A route through the protrusion.
-        let e = err_of(&tiny.replace("[[2.0, 1.5], [10.5, 1.5]]", "[[2.0, 0.9], [10.5, 0.9]]"));
-        assert!(
-            e.contains("route.waypoints") && e.contains("protrusion"),
-            "{e}"
+        assert_refused(
+            &tiny.replace("[[2.0, 1.5], [10.5, 1.5]]", "[[2.0, 0.9], [10.5, 0.9]]"),
+            &["route.waypoints", "protrusion"],
         );
-        let e = err_of(&tiny.replace("[person]", "[person]\nspeed = [2.0, 1.0]"));
-        assert!(e.contains("person.speed"), "{e}");
+        assert_refused(
+            &tiny.replace("[person]", "[person]\nspeed = [2.0, 1.0]"),
+            &["person.speed"],
+        );
     }
 
     #[test]

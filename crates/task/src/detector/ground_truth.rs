@@ -296,6 +296,14 @@ mod tests {
     use super::*;
     use skyfollow_sim::Image;
 
+    /// The error's text of building a detector from `config`, which must fail.
+    fn refusal(config: GroundTruthConfig) -> String {
+        match GroundTruthDetector::new(config) {
+            Ok(_) => panic!("the detector was built"),
+            Err(e) => e.to_string(),
+        }
+    }
+
     fn frame_with_person(pixels: &[(usize, usize)]) -> Frame {
         let mut seg = Image::new(10, 8, 1);
         for &(x, y) in pixels {
@@ -414,17 +422,12 @@ mod tests {
             miss_prob: 1.5,
             ..Default::default()
         };
-        let e = GroundTruthDetector::new(GroundTruthConfig {
+        let e = refusal(GroundTruthConfig {
             min_pixels: 1,
             noise,
             ..Default::default()
-        })
-        .err()
-        .unwrap();
-        assert!(
-            e.to_string().contains("miss_prob") && e.to_string().contains("1.5"),
-            "{e}"
-        );
+        });
+        assert!(e.contains("miss_prob") && e.contains("1.5"), "{e}");
     }
 
     #[test]
@@ -471,26 +474,20 @@ mod tests {
             },
             ..profile
         };
-        let e = GroundTruthDetector::new(both).err().unwrap().to_string();
+        let e = refusal(both);
         assert!(e.contains("noise_profile") && e.contains("drop"), "{e}");
-        let e = GroundTruthDetector::new(GroundTruthConfig {
+        let e = refusal(GroundTruthConfig {
             noise_profile: "yolo".into(),
             ..Default::default()
-        })
-        .err()
-        .unwrap()
-        .to_string();
+        });
         assert!(e.contains("\"yolo\"") && e.contains("none, ssdlite"), "{e}");
-        let e = GroundTruthDetector::new(GroundTruthConfig {
+        let e = refusal(GroundTruthConfig {
             noise: NoiseConfig {
                 miss_prob_by_distance: vec![[8.0, 0.1], [4.0, 0.2]],
                 ..Default::default()
             },
             ..Default::default()
-        })
-        .err()
-        .unwrap()
-        .to_string();
+        });
         assert!(
             e.contains("miss_prob_by_distance") && e.contains("[4, 0.2]"),
             "{e}"
