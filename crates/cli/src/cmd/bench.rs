@@ -12,6 +12,8 @@ use skyfollow_sim::{EmbeddedSim, ImageType, SimConfig, Simulator, VelocityComman
 use std::time::Instant;
 
 /// The benchmarks of `skyfollow bench`, one subcommand each.
+// Parsed once per process: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Simulator steps per second: apply one 0.25 s command at the physics
