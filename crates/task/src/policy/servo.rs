@@ -133,10 +133,6 @@ impl ServoConfig {
     }
 }
 
-/// The widest centre third of a row the pass-under follower reads without
-/// allocating (a 1536-pixel-wide camera).
-const MAX_ROW: usize = 512;
-
 pub struct ServoPolicy {
     cfg: ServoConfig,
     commands: Vec<VelocityCommand>,
@@ -147,6 +143,9 @@ pub struct ServoPolicy {
     can_back: bool,
     /// The table has an action that climbs without moving forward.
     can_climb_in_place: bool,
+    /// Scratch for a row's centre third (its median): grown on the first
+    /// step, then reused, so acting does not allocate.
+    row: Vec<u8>,
 }
 
 impl ServoPolicy {
@@ -163,6 +162,7 @@ impl ServoPolicy {
             last_side: 1.0,
             can_back,
             can_climb_in_place,
+            row: Vec::new(),
         }
     }
 
@@ -202,37 +202,32 @@ impl ServoPolicy {
     /// left and right quarters of the horizon band (rows 2/5 to 3/5, clear
     /// of floor and ceiling).
     fn clearances(
-        &self,
+        &mut self,
         obs: &Observation,
         bbox: Option<[f32; 4]>,
     ) -> (f32, Option<f32>, f32, f32) {
         let (w, h) = (obs.width, obs.height);
         let f = obs.latest();
-        let to_m = |v: u8| v as f32 / 255.0 * self.d_max;
+        let d_max = self.d_max;
+        let to_m = |v: u8| v as f32 / 255.0 * d_max;
         let median = |row: &mut [u8]| {
             row.sort_unstable();
             row.get(row.len() / 2).map(|&v| to_m(v))
         };
-        let mut top = [0u8; MAX_ROW];
-        let third = (w / 3..(2 * w) / 3).take(MAX_ROW);
-        let n = third.len();
-        for (dst, x) in top.iter_mut().zip(third.clone()) {
-            *dst = f[x];
-        }
-        let ceiling = median(&mut top[..n]).unwrap_or(self.d_max);
+        let third = w / 3..(2 * w) / 3;
+        let row = &mut self.row;
+        row.clear();
+        row.extend(third.clone().map(|x| f[x]));
+        let ceiling = median(row).unwrap_or(d_max);
         let in_box = |x: usize| {
             bbox.is_some_and(|b| {
                 let u = (x as f32 + 0.5) / w as f32;
                 u >= b[0] && u <= b[2] && b[3] >= 1.0 - 0.5 / h as f32
             })
         };
-        let mut bottom = [0u8; MAX_ROW];
-        let mut m = 0;
-        for x in third.filter(|&x| !in_box(x)) {
-            bottom[m] = f[(h - 1) * w + x];
-            m += 1;
-        }
-        let floor = median(&mut bottom[..m]);
+        row.clear();
+        row.extend(third.filter(|&x| !in_box(x)).map(|x| f[(h - 1) * w + x]));
+        let floor = median(row);
         let band = |x0: usize, x1: usize| {
             let mut m = u8::MAX;
             for y in (2 * h) / 5..(3 * h) / 5 {
@@ -251,9 +246,9 @@ impl ServoPolicy {
     /// Altitude comes first (climb or descend in place toward
     /// `ceiling_depth`), then walls beside it, then steering, then speed.
     fn act_pass_under(&mut self, obs: &Observation, info: &StepInfo) -> usize {
-        let c = &self.cfg;
         let bbox = info.detection.as_ref().map(|d| d.bbox);
         let (ceiling, floor, left, right) = self.clearances(obs, bbox);
+        let c = &self.cfg;
         // Too high above the floor counts as too near the ceiling.
         let too_high = c.floor_depth > 0.0 && floor.is_some_and(|d| d > c.floor_depth + 0.15);
         let low_enough = c.floor_depth <= 0.0 || floor.is_some_and(|d| d < c.floor_depth - 0.15);
@@ -388,5 +383,34 @@ impl Policy for ServoPolicy {
             }
         };
         self.nearest_action(want)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A camera wider than any fixed scratch: the top row's median is taken
+    /// over the whole centre third (an earlier version read only its first
+    /// 512 pixels).
+    #[test]
+    fn the_ceiling_median_reads_the_whole_centre_third_of_a_wide_row() {
+        let (w, h) = (3000, 4);
+        let mut data = vec![255u8; w * h];
+        // Centre third = pixels 1000..2000 of the top row: 400 read 10,
+        // then 600 read 200. Its median is 200; the median of its first 512
+        // alone (400 of them 10) would be 10.
+        for (i, v) in data[1000..2000].iter_mut().enumerate() {
+            *v = if i < 400 { 10 } else { 200 };
+        }
+        let obs = Observation {
+            stack: 1,
+            height: h,
+            width: w,
+            data,
+        };
+        let mut servo = ServoPolicy::new(ServoConfig::default(), Vec::new(), 25.5);
+        let (ceiling, ..) = servo.clearances(&obs, None);
+        assert_eq!(ceiling, 20.0, "median 200 of 255 at d_max 25.5 m");
     }
 }
