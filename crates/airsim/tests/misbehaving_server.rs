@@ -269,9 +269,18 @@ fn the_backend_refuses_images_of_another_size_than_the_camera() {
             .collect(),
     )]);
     let addr = lying_proxy(h.local_addr().to_string(), "simGetImages", lie);
-    let cfg = quick(&addr);
+    // The answers come from a real server through the proxy: a generous
+    // call timeout (no timing check), so that a loaded machine's slow
+    // answers are not taken for the refusal under test.
+    let cfg = AirSimConfig {
+        call_timeout_s: 10.0,
+        ..quick(&addr)
+    };
     // The camera is learnt from the first image at connect.
-    let e = fails_in_time(|| AirSimSim::connect(&cfg).map(|_| ()));
+    let e = AirSimSim::connect(&cfg)
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
     assert_names(&e, &["4294967295x4294967295", "at most 4096"]);
     drop(h);
 }
