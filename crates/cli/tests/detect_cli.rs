@@ -10,8 +10,11 @@ fn skyfollow(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_skyfollow"))
         .args(args)
         .current_dir(cwd)
-        // The tests choose their models directory themselves.
+        // The tests choose their models directory themselves: the default
+        // one (the per-user cache) is an empty folder of the test's, so a
+        // model fetched on this machine does not change what they see.
         .env_remove("SKYFOLLOW_MODELS")
+        .env("XDG_CACHE_HOME", cwd.join("empty-cache"))
         .output()
         .expect("the binary runs")
 }
