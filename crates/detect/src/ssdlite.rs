@@ -48,7 +48,7 @@ impl SsdliteDetector {
             .map_err(model_err)?
             .with_input_names([g.input.as_str()])
             .map_err(model_err)?
-            .with_input_fact(0, f32::fact(&[1, g.height, g.width, 3]).into())
+            .with_input_fact(0, f32::fact([1, g.height, g.width, 3]).into())
             .map_err(model_err)?
             .with_outputs_by_name([g.box_encodings.as_str(), g.class_logits.as_str()])
             .map_err(model_err)?
