@@ -95,9 +95,8 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
     // Through text, so that serde's message quotes the offending line.
     let text = toml::to_string(&tree).map_err(|e| format!("{origin}: {e}"))?;
     let cfg: EnvConfig = toml::from_str(&text).map_err(|e| format!("{origin}: {e}"))?;
-    cfg.sim
-        .validate()
-        .map_err(|e| format!("{origin}: [sim] {e}"))?;
+    // The message names its key (`sim.KEY`), as `skyfollow train`'s does.
+    cfg.sim.validate().map_err(|e| format!("{origin}: {e}"))?;
     cfg.task.validate().map_err(|e| format!("{origin}: {e}"))?;
     if let Some(kind) = cfg.detector.kind.as_deref().filter(|&k| k != "ground-truth") {
         return Err(format!(

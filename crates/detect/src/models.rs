@@ -6,7 +6,7 @@
 //! directory: `--models-dir DIR` where a command takes it, else
 //! `$SKYFOLLOW_MODELS`, else the per-user cache
 //! (`$XDG_CACHE_HOME/skyfollow/models`, `~/.cache/skyfollow/models` when
-//! that is unset), so that a model fetched once is found from any folder.
+//! that is unset or relative), so that a model fetched once is found from any folder.
 
 use std::fs;
 use std::io::Read;
@@ -21,7 +21,7 @@ pub const MODELS_ENV: &str = "SKYFOLLOW_MODELS";
 pub const CACHE_SUBDIR: &str = "skyfollow/models";
 /// The models directory, relative to the current directory, when there is
 /// no cache directory either (neither `$XDG_CACHE_HOME` nor `$HOME` is set,
-/// as in some containers); also where the workspace's tests look.
+/// as in some containers).
 pub const FALLBACK_MODELS_DIR: &str = "models/cache";
 
 /// A model file that `skyfollow models fetch NAME` knows how to get.

@@ -136,6 +136,9 @@ pub struct VehicleState {
 pub struct Frame {
     /// Simulated time, seconds since reset.
     pub time: f64,
+    /// The depth camera's spec (the Scene and Segmentation images may come
+    /// at another size, through the embedded simulator's second camera with
+    /// the same pose and field of view).
     pub camera: Option<CameraSpec>,
     pub depth_perspective: Option<Image<f32>>,
     pub depth_planar: Option<Image<f32>>,
@@ -149,6 +152,16 @@ pub struct Frame {
     pub person: Option<Pose>,
     /// The person's segmentation id, when the backend knows it.
     pub person_id: Option<u8>,
+}
+
+impl Frame {
+    /// The drone's horizontal distance to the person, metres, when the
+    /// backend gave the person's pose.
+    pub fn person_distance(&self) -> Option<f32> {
+        let drone = self.vehicle.pose.position;
+        self.person
+            .map(|p| (p.position - drone).truncate().length())
+    }
 }
 
 /// What can go wrong in a backend.

@@ -219,9 +219,7 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
             .filter(|d| d.class == "person")
             .max_by(|a, b| a.score.total_cmp(&b.score));
         let drone = f.vehicle.pose;
-        let person_distance = f
-            .person
-            .map(|p| (p.position - drone.position).truncate().length());
+        let person_distance = f.person_distance();
         let info = StepInfo {
             step: self.step,
             centring_error: detection.as_ref().map(centring_error),

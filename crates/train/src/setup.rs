@@ -47,9 +47,11 @@ pub fn build_sim(cfg: &RunConfig, backend: &Backend) -> anyhow::Result<DynSim> {
             let d = &cfg.detector;
             if (d.image_width, d.image_height) != (0, 0) {
                 bail!(
-                    "detector.image_width/image_height size the embedded simulator's images; \
-                     AirSim renders at the CaptureSettings of its settings.json: drop them \
-                     for --backend airsim"
+                    "bad value for `detector.image_width` x `detector.image_height`: {} x {}: \
+                     expected 0 x 0 with --backend airsim (they size the embedded simulator's \
+                     images; AirSim renders at the CaptureSettings of its settings.json)",
+                    d.image_width,
+                    d.image_height
                 );
             }
             let cfg = AirSimConfig {

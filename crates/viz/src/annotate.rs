@@ -28,10 +28,7 @@ pub fn draw_detections_in(img: &mut Image<u8>, detections: &[Detection], rgb: [u
         return;
     }
     let ch = img.channels;
-    let mut picture = RgbImage::from_fn(img.width as u32, img.height as u32, |x, y| {
-        let i = (y as usize * img.width + x as usize) * ch;
-        Rgb([img.data[i], img.data[i + 1], img.data[i + 2]])
-    });
+    let mut picture = crate::images::scene_to_rgb(img);
     draw_on(&mut picture, detections, Rgb(rgb));
     for (p, px) in img.data.chunks_exact_mut(ch).zip(picture.pixels()) {
         p[..3].copy_from_slice(&px.0);

@@ -8,7 +8,8 @@
 //! [`record`] renders episode frames and writes them as a GIF (Figures
 //! 10-11), [`episode`] collects them from a live `FollowEnv`.
 //!
-//! Everything is drawn with one raster stack on `image::RgbImage`:
+//! Everything but [`curves`] (plotters) is drawn with one raster stack on
+//! `image::RgbImage`:
 //! [`draw`]'s clipped lines, discs and rectangles, and [`text`]'s embedded
 //! font (so no system fonts are needed).
 //!

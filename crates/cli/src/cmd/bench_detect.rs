@@ -14,7 +14,7 @@ use serde_json::json;
 use skyfollow_detect::quality::{FrameTruth, Tally};
 use skyfollow_sim::{Frame, ImageType};
 use skyfollow_task::detector::{DetectError, Detection, Detector};
-use skyfollow_task::{FollowEnv, GroundTruthDetector, StepInfo};
+use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, StepInfo};
 use skyfollow_train::setup::{build_detector, build_sim, Backend};
 use skyfollow_train::RunConfig;
 use skyfollow_viz::{annotate, image_io};
@@ -71,12 +71,7 @@ const TRUTH_COLOUR: [u8; 3] = [40, 120, 255];
 
 /// Runs the measurement for `cfg` (its `detector.kind` is the detector
 /// measured) and prints the result.
-pub fn run(
-    mut cfg: RunConfig,
-    q: &QualityArgs,
-    frames: usize,
-    json_out: bool,
-) -> anyhow::Result<()> {
+pub fn run(cfg: RunConfig, q: &QualityArgs, frames: usize, json_out: bool) -> anyhow::Result<()> {
     if frames == 0 || q.stride == 0 || q.episode_frames == 0 {
         bail!(
             "--frames {frames} --stride {} --episode-frames {}: expected each at least 1",
@@ -107,8 +102,14 @@ pub fn run(
     // The reference reads a segmentation image of the same size as the
     // measured detector's Scene image: the same frame, pixel for pixel.
     let sim = build_sim(&cfg, &backend)?;
-    let truth = GroundTruthDetector::new(cfg.detector.ground_truth.clone())?;
-    let detector_kind = std::mem::replace(&mut cfg.detector.kind, "ground-truth".into());
+    // The reference is the noise-free segmentation box (a config's noise
+    // model or profile, meant for training, would score the detector
+    // against a truth that misses and jitters); only `min_pixels` is kept.
+    let truth = GroundTruthDetector::new(GroundTruthConfig {
+        min_pixels: cfg.detector.ground_truth.min_pixels,
+        ..GroundTruthConfig::default()
+    })?;
+    let detector_kind = cfg.detector.kind.clone();
     let truth: skyfollow_train::setup::DynDetector = Box::new(TruthWithScene(truth));
     let mut env = FollowEnv::new(sim, truth, cfg.task.clone())?;
     let mut policy = skyfollow_train::policies::build_policy(&q.policy, &cfg, &env)?;

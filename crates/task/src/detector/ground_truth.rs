@@ -20,7 +20,7 @@ pub struct GroundTruthConfig {
     /// Fewest visible person pixels for the person to count as seen.
     pub min_pixels: usize,
     /// A named noise model in place of `noise`: `none` (the `noise` table as
-    /// written, all off by default) or `ssdlite` ([`SSDLITE_NOISE`], the
+    /// written, all off by default) or `ssdlite` ([`ssdlite_noise`], the
     /// misses, jitter and false positives measured for the `ssdlite`
     /// detector on simulator frames), so that training can stay on the fast
     /// segmentation detector and still see a CNN's mistakes.
@@ -40,22 +40,6 @@ impl Default for GroundTruthConfig {
 
 /// The names `detector.ground_truth.noise_profile` takes.
 pub const NOISE_PROFILES: [&str; 2] = ["none", "ssdlite"];
-
-/// The `ssdlite` noise profile: SSDLite-MobileNetV2's errors on the embedded
-/// worlds' Scene images at 300x300 (score threshold 0.5), measured with
-/// `skyfollow bench detect --detector ssdlite --world W --frames 200` on
-/// Simple and Hallway, 400 frames flown by the servo, pooled
-/// (docs/detectors.md, "Calibrated noise"): the miss rate is one minus the
-/// recall of each distance band (a box below IoU 0.5 counts as a miss;
-/// beyond 8 m, 14 of 15 missed), the jitter the RMS of the matched boxes'
-/// edge errors (0.073 to 0.085 by world and band), and the false positives
-/// the rate of boxes on frames without the person (none on 4 such frames).
-pub const SSDLITE_NOISE: NoiseConfig = NoiseConfig {
-    miss_prob: 0.93,
-    miss_prob_by_distance: Vec::new(),
-    jitter: 0.08,
-    false_positive_prob: 0.0,
-};
 
 impl GroundTruthConfig {
     /// The noise model in force: `noise`, or the named profile's. A profile
@@ -79,18 +63,24 @@ impl GroundTruthConfig {
     }
 }
 
-/// [`SSDLITE_NOISE`] with its distance table.
+/// The `ssdlite` noise profile: SSDLite-MobileNetV2's errors on the embedded
+/// worlds' Scene images at 300x300 (score threshold 0.5), measured with
+/// `skyfollow bench detect --detector ssdlite --world W --frames 200` on
+/// Simple and Hallway, 400 frames flown by the servo, pooled
+/// (docs/detectors.md, "Calibrated noise"): the miss rate is one minus the
+/// recall of each distance band (a box below IoU 0.5 counts as a miss;
+/// beyond 8 m, 14 of 15 missed), the jitter the RMS of the matched boxes'
+/// edge errors (0.073 to 0.085 by world and band), and the false positives
+/// the rate of boxes on frames without the person (none on 4 such frames).
+/// Under 4 m 264 of 322 frames were missed, at 4-8 m 47 of 59.
 pub fn ssdlite_noise() -> NoiseConfig {
     NoiseConfig {
-        miss_prob_by_distance: SSDLITE_MISS_BY_DISTANCE.to_vec(),
-        ..SSDLITE_NOISE
+        miss_prob: 0.93,
+        miss_prob_by_distance: vec![[4.0, 0.82], [8.0, 0.80]],
+        jitter: 0.08,
+        false_positive_prob: 0.0,
     }
 }
-
-/// The `ssdlite` profile's miss probability by distance, `[nearer than
-/// metres, probability]`: under 4 m 264 of 322 frames missed, 4-8 m 47 of
-/// 59 (see [`SSDLITE_NOISE`]).
-pub const SSDLITE_MISS_BY_DISTANCE: [[f32; 2]; 2] = [[4.0, 0.82], [8.0, 0.80]];
 
 /// `[detector.ground_truth.noise]`: all off (0) by default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -211,7 +201,7 @@ impl Detector for GroundTruthDetector {
         let mut out = Vec::new();
         match seen {
             Some((mut b, _)) => {
-                let miss = noise.miss_prob_at(person_distance(frame));
+                let miss = noise.miss_prob_at(frame.person_distance());
                 if miss > 0.0 && self.rng.gen::<f32>() < miss {
                     return Ok(out);
                 }
@@ -262,15 +252,6 @@ impl NoiseConfig {
             })
             .map_or(self.miss_prob, |&[_, p]| p)
     }
-}
-
-/// The drone's horizontal distance to the person in `frame`, when the
-/// backend gave the person's pose.
-fn person_distance(frame: &Frame) -> Option<f32> {
-    let drone = frame.vehicle.pose.position;
-    frame
-        .person
-        .map(|p| (p.position - drone).truncate().length())
 }
 
 fn clamp_box(b: [f32; 4]) -> [f32; 4] {
