@@ -220,6 +220,37 @@ impl Agent {
         self.replay.label_newest(action as u32)
     }
 
+    /// Labels the step just observed with a teacher's cost of every action
+    /// in its state `s` (lower is better; its action is the cheapest). With
+    /// `agent.imitation_cost_scale > 0` the costs become per-action margins
+    /// of the imitation term ([`AgentConfig::imitation_cost_scale`]); at `0`
+    /// only their argmin is kept, as [`Self::observe_label`].
+    pub fn observe_label_costs(&mut self, costs: &[f32]) -> Result<(), AgentError> {
+        if costs.len() != self.n_actions || costs.iter().any(|c| c.is_nan()) {
+            return Err(AgentError::Shape(format!(
+                "label costs: {} values{}, expected {} numbers (one per action)",
+                costs.len(),
+                if costs.iter().any(|c| c.is_nan()) {
+                    " with NaN"
+                } else {
+                    ""
+                },
+                self.n_actions
+            )));
+        }
+        let label = crate::explore::argmin(costs);
+        let scale = self.cfg.imitation_cost_scale as f32;
+        let (best, margin) = (costs[label], self.cfg.imitation_margin as f32);
+        if scale <= 0.0 || !best.is_finite() {
+            return self.observe_label(label);
+        }
+        let margins: Vec<f32> = costs
+            .iter()
+            .map(|&c| margin * ((c - best) / scale).clamp(0.0, 1.0))
+            .collect();
+        self.replay.label_newest_dense(label as u32, &margins)
+    }
+
     /// Call once per environment step (after `observe_step`): from
     /// `learning_starts` on, one update every `train_frequency` steps, and
     /// the target update rule (hard copy every N steps, or soft after each update).

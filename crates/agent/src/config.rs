@@ -38,6 +38,11 @@ pub struct AgentConfig {
     pub max_grad_norm: f64,
     /// Huber (smooth-L1) loss threshold between the quadratic and linear parts. Default `1.0`.
     pub huber_delta: f64,
+    /// Weight of the TD loss. Default `1`. `0` with a teacher labelling
+    /// every step (`train.teacher_labels = "every-step"`) trains by the
+    /// imitation term alone: DAgger's supervised student, whose Q-values
+    /// become action scores ranked as the teacher ranks them.
+    pub td_weight: f64,
     /// Weight of the imitation term on transitions a teacher labelled
     /// (`train.teacher`): DQfD's large-margin loss (Hester et al. 2018),
     /// `max_a [Q(s,a) + margin * (a != a_E)] - Q(s, a_E)`, averaged over the
@@ -46,6 +51,14 @@ pub struct AgentConfig {
     pub imitation_weight: f64,
     /// The margin of the imitation term. Default `0.8` (DQfD).
     pub imitation_margin: f64,
+    /// Dense labels, for a teacher that scores every action (the planner's
+    /// costs, lower better): the margin of action `a` becomes
+    /// `imitation_margin * min(1, (cost_a - cost_label) / imitation_cost_scale)`,
+    /// so an action nearly as good as the teacher's is not pushed below it
+    /// and a clearly worse one gets the full margin (a cost-sensitive
+    /// margin, as Learning by Cheating labels every branch). In the
+    /// teacher's cost units; `0` (default) keeps DQfD's constant margin.
+    pub imitation_cost_scale: f64,
     /// Exploration strategy and its parameters. Default: linear epsilon decay.
     pub exploration: ExplorationConfig,
     /// Save the replay buffer with each checkpoint, so that resume is exact
@@ -81,8 +94,10 @@ impl Default for AgentConfig {
             target_update: TargetUpdate::default(),
             max_grad_norm: 10.0,
             huber_delta: 1.0,
+            td_weight: 1.0,
             imitation_weight: 0.0,
             imitation_margin: 0.8,
+            imitation_cost_scale: 0.0,
             exploration: ExplorationConfig::default(),
             save_replay: false,
             learner: LearnerChoice::Auto,
@@ -280,6 +295,8 @@ impl AgentConfig {
         for (n, v) in [
             ("imitation_weight", self.imitation_weight),
             ("imitation_margin", self.imitation_margin),
+            ("imitation_cost_scale", self.imitation_cost_scale),
+            ("td_weight", self.td_weight),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(n, v.to_string(), "0 (off) or a positive number");

@@ -27,6 +27,17 @@ pub fn argmax(q: &[f32]) -> usize {
     best
 }
 
+/// Index of the smallest value (the first on ties), as [`argmax`] of the negation.
+pub fn argmin(v: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, x) in v.iter().enumerate() {
+        if *x < v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
 /// Lazily computed values of the current state: a strategy asks only for
 /// what it needs (a random epsilon action needs no forward pass).
 pub trait QSource {

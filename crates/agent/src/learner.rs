@@ -74,16 +74,29 @@ pub fn double_dqn_targets(
 }
 
 /// DQfD's large-margin imitation term of one sample: `q` its Q-values,
-/// `label` the teacher's action. Returns the term's value
-/// `max_a [q_a + margin * (a != label)] - q_label` and the maximising action
+/// `label` the teacher's action, `margins` the margin of each action (a
+/// dense label, see [`crate::replay::Batch::margins`]) or `None` for
+/// `margin` on every other action. Returns the term's value
+/// `max_a [q_a + m_a] - q_label` (`m_label = 0`) and the maximising action
 /// `a*`; its gradient is `+1` at `a*` and `-1` at `label` (zero when they are
 /// the same action, where the value is zero too).
-pub fn margin_term(q: &[f32], label: usize, margin: f32) -> (f32, usize) {
-    let lifted = |a: usize| q[a] + if a == label { 0.0 } else { margin };
+pub fn margin_term(q: &[f32], label: usize, margins: Option<&[f32]>, margin: f32) -> (f32, usize) {
+    let m = |a: usize| match margins {
+        _ if a == label => 0.0,
+        Some(row) => row[a],
+        None => margin,
+    };
+    let lifted = |a: usize| q[a] + m(a);
     let a_star = (0..q.len())
         .max_by(|&x, &y| lifted(x).total_cmp(&lifted(y)).then(y.cmp(&x)))
         .unwrap_or(label);
     (lifted(a_star) - q[label], a_star)
+}
+
+/// Sample `i`'s row of per-action margins in `batch`, if it has one.
+pub(crate) fn margins_of(batch: &Batch, i: usize, n_actions: usize) -> Option<&[f32]> {
+    let row = batch.margins.get(i * n_actions..(i + 1) * n_actions)?;
+    (!row[0].is_nan()).then_some(row)
 }
 
 /// Checks a batch's labels: none, or one per sample, each an action or
@@ -94,6 +107,13 @@ pub(crate) fn check_labels(batch: &Batch, n_actions: usize) -> Result<(), AgentE
         return Err(AgentError::Shape(format!(
             "batch of {b} with {} labels, expected {b} or none",
             batch.labels.len()
+        )));
+    }
+    if !batch.margins.is_empty() && batch.margins.len() != b * n_actions {
+        return Err(AgentError::Shape(format!(
+            "batch of {b} with {} margins, expected {} ({b} x {n_actions} actions) or none",
+            batch.margins.len(),
+            b * n_actions
         )));
     }
     match batch
@@ -146,6 +166,7 @@ pub struct Learner {
     kind: LearnerKind,
     gamma: f32,
     huber_delta: f64,
+    td_weight: f64,
     max_grad_norm: f64,
     imitation_weight: f64,
     imitation_margin: f64,
@@ -203,6 +224,7 @@ impl Learner {
             kind,
             gamma: cfg.gamma as f32,
             huber_delta: cfg.huber_delta,
+            td_weight: cfg.td_weight,
             max_grad_norm: cfg.max_grad_norm,
             imitation_weight: cfg.imitation_weight,
             imitation_margin: cfg.imitation_margin,
@@ -253,6 +275,7 @@ impl Learner {
         UpdateParams {
             gamma: self.gamma,
             huber_delta: self.huber_delta as f32,
+            td_weight: self.td_weight as f32,
             max_grad_norm: self.max_grad_norm,
             imitation_weight: self.imitation_weight as f32,
             imitation_margin: self.imitation_margin as f32,
@@ -348,7 +371,8 @@ impl Learner {
         let actions = Tensor::from_slice(&batch.actions, (b, 1), &dev)?;
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
         let y_t = Tensor::from_slice(&y, b, &dev)?;
-        let mut loss = huber(&(&q_sa - &y_t)?, self.huber_delta)?.mean_all()?;
+        let td = huber(&(&q_sa - &y_t)?, self.huber_delta)?.mean_all()?;
+        let mut loss = (td * self.td_weight)?;
         let labelled = batch.labels.iter().any(|&l| l != NO_LABEL);
         if self.imitation_weight > 0.0 && labelled {
             // The term is linear in Q given a*: sum(q * coef) plus the margins.
@@ -362,11 +386,17 @@ impl Learner {
                 }
                 let l = l as usize;
                 let row = &qh[i * n..(i + 1) * n];
-                let (_, a_star) = margin_term(row, l, self.imitation_margin as f32);
+                let (j, a_star) = margin_term(
+                    row,
+                    l,
+                    margins_of(batch, i, n),
+                    self.imitation_margin as f32,
+                );
                 if a_star != l {
                     coef[i * n + a_star] += scale;
                     coef[i * n + l] -= scale;
-                    margins += scale * self.imitation_margin as f32;
+                    // The term's constant part: its value less `q_a* - q_label`.
+                    margins += scale * (j - (row[a_star] - row[l]));
                 }
             }
             let coef = Tensor::from_slice(&coef, (b, n), &dev)?;

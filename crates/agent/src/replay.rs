@@ -33,6 +33,11 @@ pub struct Batch {
     /// the learner's imitation term (`agent.imitation_weight`) pulls the
     /// greedy action toward it.
     pub labels: Vec<u32>,
+    /// Dense labels: `[B, A]` margins of the imitation term per action
+    /// (`agent.imitation_cost_scale`), a row of NaN where the sample has
+    /// none (the constant margin applies); empty when no sample in the
+    /// buffer has any.
+    pub margins: Vec<f32>,
 }
 
 /// The label of a transition no teacher labelled.
@@ -57,6 +62,10 @@ pub struct ReplayBuffer {
     rewards: Vec<f32>,
     /// The teacher's action per step slot, or [`NO_LABEL`].
     labels: Vec<u32>,
+    /// Per-action margins per slot (`margin_width` each, NaN: none); empty
+    /// until the first dense label.
+    margins: Vec<f32>,
+    margin_width: usize,
     /// bit 0: episode start, bit 1: terminated, bit 2: truncated.
     flags: Vec<u8>,
     /// Slots ever pushed; slot of absolute index `i` is `i % capacity`.
@@ -98,14 +107,18 @@ impl ReplayBuffer {
             actions: Vec::new(),
             rewards: Vec::new(),
             labels: Vec::new(),
+            margins: Vec::new(),
+            margin_width: 0,
             flags: Vec::new(),
             total: 0,
         }
     }
 
-    /// Memory per stored transition: one frame plus action, label, reward and flags.
+    /// Memory per stored transition: one frame plus action, label, reward,
+    /// flags and (with dense labels) the margins.
     pub fn bytes_per_transition(&self) -> usize {
-        self.frame_len + 2 * std::mem::size_of::<u32>() + std::mem::size_of::<f32>() + 1
+        let f32s = 1 + self.margin_width;
+        self.frame_len + 2 * std::mem::size_of::<u32>() + f32s * std::mem::size_of::<f32>() + 1
     }
 
     /// Frames currently held.
@@ -134,12 +147,15 @@ impl ReplayBuffer {
             self.actions.push(action);
             self.rewards.push(reward);
             self.labels.push(NO_LABEL);
+            self.margins
+                .extend(std::iter::repeat_n(f32::NAN, self.margin_width));
             self.flags.push(flags);
         } else {
             self.frames[slot * self.frame_len..(slot + 1) * self.frame_len].copy_from_slice(frame);
             self.actions[slot] = action;
             self.rewards[slot] = reward;
             self.labels[slot] = NO_LABEL;
+            self.margin_row(slot).fill(f32::NAN);
             self.flags[slot] = flags;
         }
         self.total += 1;
@@ -186,6 +202,31 @@ impl ReplayBuffer {
                 "replay label_newest: the newest slot is no step".into(),
             )),
         }
+    }
+
+    /// Labels the newest transition like [`Self::label_newest`], with the
+    /// margin of each action (a dense label; all rows have its width).
+    pub fn label_newest_dense(&mut self, label: u32, margins: &[f32]) -> Result<(), AgentError> {
+        if self.margin_width == 0 {
+            self.margin_width = margins.len();
+            self.margins = vec![f32::NAN; self.flags.len() * margins.len()];
+        }
+        if margins.len() != self.margin_width || margins.iter().any(|m| !m.is_finite()) {
+            return Err(AgentError::Shape(format!(
+                "replay margins: {} values, expected {} finite ones",
+                margins.len(),
+                self.margin_width
+            )));
+        }
+        self.label_newest(label)?;
+        let slot = self.slot(self.total - 1);
+        self.margin_row(slot).copy_from_slice(margins);
+        Ok(())
+    }
+
+    fn margin_row(&mut self, slot: usize) -> &mut [f32] {
+        let w = self.margin_width;
+        &mut self.margins[slot * w..(slot + 1) * w]
     }
 
     fn slot(&self, abs: u64) -> usize {
@@ -287,6 +328,7 @@ impl ReplayBuffer {
         out.terminated.clear();
         out.truncated.clear();
         out.labels.clear();
+        out.margins.clear();
         let mut idx = vec![0u64; self.frames_per_stack];
         for i in 0..batch {
             let t = loop {
@@ -309,6 +351,9 @@ impl ReplayBuffer {
             out.actions.push(self.actions[s]);
             out.rewards.push(self.rewards[s]);
             out.labels.push(self.labels[s]);
+            let w = self.margin_width;
+            out.margins
+                .extend_from_slice(&self.margins[s * w..(s + 1) * w]);
             out.terminated.push(if self.flags[s] & TERMINATED != 0 {
                 1.0
             } else {
@@ -337,7 +382,8 @@ impl ReplayBuffer {
         let actions: Vec<u8> = self.actions.iter().flat_map(|a| a.to_le_bytes()).collect();
         let rewards: Vec<u8> = self.rewards.iter().flat_map(|a| a.to_le_bytes()).collect();
         let labels: Vec<u8> = self.labels.iter().flat_map(|a| a.to_le_bytes()).collect();
-        let tensors = vec![
+        let margins: Vec<u8> = self.margins.iter().flat_map(|a| a.to_le_bytes()).collect();
+        let mut tensors = vec![
             (
                 "frames",
                 TensorView::new(Dtype::U8, vec![n, self.frame_len], &self.frames)?,
@@ -348,6 +394,10 @@ impl ReplayBuffer {
             ("flags", TensorView::new(Dtype::U8, vec![n], &self.flags)?),
             ("total", TensorView::new(Dtype::U64, vec![1], &total)?),
         ];
+        if self.margin_width > 0 {
+            let shape = vec![n, self.margin_width];
+            tensors.push(("margins", TensorView::new(Dtype::F32, shape, &margins)?));
+        }
         let meta: HashMap<String, String> = [
             ("format".to_string(), "skyfollow-replay".to_string()),
             (
@@ -414,6 +464,24 @@ impl ReplayBuffer {
                 .collect(),
             Err(_) => vec![NO_LABEL; flags.len()],
         };
+        // Files without dense labels hold no margins.
+        let (margins, margin_width): (Vec<f32>, usize) = match st.tensor("margins") {
+            Ok(t) if t.shape().len() == 2 && t.shape()[0] == flags.len() => (
+                t.data()
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                    .collect(),
+                t.shape()[1],
+            ),
+            Ok(t) => {
+                return Err(AgentError::Format(format!(
+                    "{origin}: replay margins of shape {:?}, expected [{}, actions]",
+                    t.shape(),
+                    flags.len()
+                )))
+            }
+            Err(_) => (Vec::new(), 0),
+        };
         let total = u64::from_le_bytes(
             get("total")?
                 .try_into()
@@ -438,6 +506,8 @@ impl ReplayBuffer {
         self.actions = actions;
         self.rewards = rewards;
         self.labels = labels;
+        self.margins = margins;
+        self.margin_width = margin_width;
         self.flags = flags;
         self.total = total;
         Ok(())

@@ -5,7 +5,8 @@
 //! [`Simulator::apply`] and [`Simulator::capture`], and never learns which
 //! backend it talks to.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
+use std::sync::Arc;
 
 /// A rigid pose in the world's NED frame. Angles in radians; yaw is about +z
 /// (down), so positive yaw turns right, as in AirSim.
@@ -152,6 +153,29 @@ pub struct Frame {
     pub person: Option<Pose>,
     /// The person's segmentation id, when the backend knows it.
     pub person_id: Option<u8>,
+    /// What only a simulator knows (the embedded one: `None` from AirSim),
+    /// for privileged teachers; never part of what a follower sees.
+    pub truth: Option<Truth>,
+}
+
+/// The simulator's own knowledge at one instant, beyond the images: the
+/// world's geometry, the flight model and the person's current motion. The
+/// privileged planner (`--policy planner`) plans with it; followers never
+/// read it (a real drone has none of it). It holds the person's *current*
+/// velocity only, never their route or future positions, so a student can
+/// in principle infer from its images what the teacher acts on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truth {
+    /// The world in place (shared, not copied, per frame).
+    pub world: Arc<crate::World>,
+    /// The drone's flight model (lags and acceleration limits).
+    pub flight: crate::drone::FlightModel,
+    /// The drone's collision radius, metres.
+    pub drone_radius: f32,
+    /// The drone's state (as in [`Frame::vehicle`]).
+    pub drone: VehicleState,
+    /// The person's horizontal velocity (NED, m/s), smoothed over about 0.1 s.
+    pub person_velocity: Vec2,
 }
 
 impl Frame {
@@ -195,6 +219,11 @@ pub trait Simulator {
     fn capture(&mut self, requests: &[ImageType]) -> SimResult<Frame>;
     /// The camera the backend renders through.
     fn camera(&self) -> CameraSpec;
+    /// Whether its frames carry [`Frame::truth`] (what the privileged
+    /// planner needs): the embedded simulator's do, AirSim's do not.
+    fn has_truth(&self) -> bool {
+        false
+    }
 }
 
 /// A boxed backend is a backend, so callers can pick one at run time
@@ -214,5 +243,8 @@ impl<S: Simulator + ?Sized> Simulator for Box<S> {
     }
     fn camera(&self) -> CameraSpec {
         (**self).camera()
+    }
+    fn has_truth(&self) -> bool {
+        (**self).has_truth()
     }
 }

@@ -15,6 +15,7 @@ use crate::world::{World, WorldSource, WorldsConfig};
 use glam::{Vec2, Vec3};
 use parry3d::math::Pose as PPose;
 use parry3d::shape::SharedShape;
+use std::sync::Arc;
 
 /// A named thing in the scene with its segmentation id and pose (what
 /// AirSim's `simListSceneObjects` / `simGetObjectPose` report).
@@ -27,7 +28,8 @@ pub struct SceneObject {
 
 /// The embedded simulator backend.
 pub struct EmbeddedSim {
-    world: World,
+    /// Shared with each frame's [`Truth`].
+    world: Arc<World>,
     /// Generated worlds: where `reset(seed)` draws the episode's world from.
     source: Option<WorldsConfig>,
     /// The world seed of the world in place (generated worlds only).
@@ -45,6 +47,8 @@ pub struct EmbeddedSim {
     compound: SharedShape,
     drone: Drone,
     person: Person,
+    /// The person's horizontal velocity, smoothed over about 0.1 s.
+    person_velocity: Vec2,
     landed: bool,
     command: VelocityCommand,
     collision: CollisionState,
@@ -78,6 +82,7 @@ impl EmbeddedSim {
             compound,
             drone: Drone::default(),
             person,
+            person_velocity: Vec2::ZERO,
             landed: true,
             command: VelocityCommand::default(),
             collision: CollisionState::default(),
@@ -85,7 +90,7 @@ impl EmbeddedSim {
             debt: 0.0,
             world_margin: 0.0,
             person_margin: 0.0,
-            world,
+            world: Arc::new(world),
             source: None,
             world_seed: None,
             config,
@@ -132,7 +137,7 @@ impl EmbeddedSim {
         self.static_items = static_items;
         self.compound = compound;
         self.person = Person::new(&world, 0);
-        self.world = world;
+        self.world = Arc::new(world);
     }
 
     pub fn world(&self) -> &World {
@@ -311,6 +316,10 @@ impl EmbeddedSim {
     fn step_person(&mut self, dt: f32) -> f32 {
         let (xy, ground) = (self.person.xy, self.person.ground);
         self.person.step(&self.world, dt);
+        // Smoothed over about 0.1 s: the step that reaches a waypoint does not
+        // move the feet, and should not read as a stop.
+        let v = (self.person.xy - xy) / dt;
+        self.person_velocity += (v - self.person_velocity) * (dt / 0.1).min(1.0);
         (self.person.xy - xy).length()
             + (self.person.ground - ground).abs()
             + self.person.limb_speed_bound(&self.world) * dt
@@ -560,6 +569,7 @@ impl Simulator for EmbeddedSim {
                     yaw_rate: 0.0,
                 };
                 self.person = person;
+                self.person_velocity = Vec2::ZERO;
                 self.landed = true;
                 self.command = VelocityCommand::default();
                 self.collision = CollisionState::default();
@@ -622,6 +632,13 @@ impl Simulator for EmbeddedSim {
             collision: self.collision,
             person: Some(self.person.pose()),
             person_id: Some(self.world.person.segmentation_id),
+            truth: Some(Truth {
+                world: Arc::clone(&self.world),
+                flight: self.model,
+                drone_radius: self.config.drone_radius,
+                drone: self.drone.state(),
+                person_velocity: self.person_velocity,
+            }),
             ..Frame::default()
         };
         if requests.is_empty() {
@@ -660,5 +677,9 @@ impl Simulator for EmbeddedSim {
 
     fn camera(&self) -> CameraSpec {
         self.camera.spec
+    }
+
+    fn has_truth(&self) -> bool {
+        true
     }
 }

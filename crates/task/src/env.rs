@@ -8,7 +8,7 @@ use crate::config::{ConfigError, TaskConfig};
 use crate::detector::{DetectError, Detection, Detector};
 use crate::observation::{Observation, ObservationSpace, StateEncoder};
 use crate::reward::{centring_error, reward, StepOutcome};
-use skyfollow_sim::{Frame, Image, ImageType, Pose, SimError, Simulator, VelocityCommand};
+use skyfollow_sim::{Frame, Image, ImageType, Pose, SimError, Simulator, Truth, VelocityCommand};
 
 /// The seed of episode `episode` of a sequence seeded `seed` (a SplitMix64
 /// mix, so sequences with nearby seeds do not share episodes): the
@@ -43,6 +43,9 @@ pub struct StepInfo {
     pub person: Option<Pose>,
     /// The velocity command held on this step (zero after reset).
     pub command: VelocityCommand,
+    /// The simulator's truth (world, motion), when the backend has it:
+    /// for the privileged planner only.
+    pub truth: Option<Truth>,
 }
 
 impl StepInfo {
@@ -231,6 +234,7 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
             drone,
             person: f.person,
             command,
+            truth: f.truth.clone(),
         };
         Ok((detection, info))
     }

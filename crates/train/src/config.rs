@@ -14,7 +14,7 @@ pub use skyfollow_airsim::AirSimConfig;
 pub use skyfollow_detect::SsdliteConfig;
 pub use skyfollow_sim::world::{GeneratorConfig, WorldsConfig};
 pub use skyfollow_sim::SimConfig;
-use skyfollow_task::policy::ServoConfig;
+use skyfollow_task::policy::{PlannerConfig, ServoConfig};
 pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
 
 /// The documented defaults, shipped in the binary.
@@ -37,6 +37,8 @@ pub struct RunConfig {
     pub agent: AgentConfig,
     pub train: TrainConfig,
     pub servo: ServoConfig,
+    /// The privileged planner (`--policy planner`, `train.teacher = "planner"`).
+    pub planner: PlannerConfig,
     /// The AirSim backend's settings (`--backend airsim`).
     pub airsim: AirSimConfig,
 }
@@ -53,6 +55,7 @@ impl Default for RunConfig {
             agent: AgentConfig::default(),
             train: TrainConfig::default(),
             servo: ServoConfig::default(),
+            planner: PlannerConfig::default(),
             airsim: AirSimConfig::default(),
         }
     }
@@ -157,7 +160,7 @@ pub struct TrainConfig {
     /// Write loss/Q scalars to TensorBoard every this many updates.
     pub log_every_updates: u64,
     /// Demonstrations, off when empty: `servo` (with the `[servo]` settings)
-    /// flies some early episodes instead of the agent. Their transitions go
+    /// or `planner` (the privileged planner, `[planner]`) flies some early episodes instead of the agent. Their transitions go
     /// to the replay buffer like the agent's own, so off-policy Q-learning
     /// learns from a behaviour exploration rarely finds (the pass-under servo
     /// in the Hallway); metrics.csv marks those episodes `teacher`.
@@ -307,6 +310,7 @@ impl RunConfig {
         self.worlds.validate()?;
         self.agent.validate()?;
         self.servo.validate()?;
+        self.planner.validate()?;
         let o = &self.task.observation;
         self.agent.check_replay(o.width * o.height)?;
         let t = &self.train;
@@ -322,9 +326,9 @@ impl RunConfig {
         if t.log_every_updates == 0 {
             bail!("bad value for `train.log_every_updates`: 0: expected at least 1");
         }
-        if !["", "servo"].contains(&t.teacher.as_str()) {
+        if !["", "servo", "planner"].contains(&t.teacher.as_str()) {
             bail!(
-                "bad value for `train.teacher`: {:?}: expected \"\" (off) or \"servo\"",
+                "bad value for `train.teacher`: {:?}: expected \"\" (off), \"servo\" or \"planner\"",
                 t.teacher
             );
         }

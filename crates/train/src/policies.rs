@@ -1,10 +1,14 @@
-//! Policies by name: `random`, `servo`, or a trained `*.safetensors` file.
+//! Policies by name: `random`, `servo`, `planner`, or a trained
+//! `*.safetensors` file.
 
 use crate::config::RunConfig;
 use crate::setup::Env;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
-use skyfollow_task::{ActionSpec, Observation, Policy, RandomPolicy, ServoPolicy, StepInfo};
+use skyfollow_sim::Simulator;
+use skyfollow_task::{
+    ActionSpec, Observation, PlannerPolicy, Policy, RandomPolicy, ServoPolicy, StepInfo,
+};
 use std::path::Path;
 
 /// A trained D3QN acting greedily.
@@ -91,25 +95,43 @@ pub fn fit_observation(cfg: &mut RunConfig, shape: ObsShape) {
     cfg.sim.width = shape.width;
 }
 
-/// `random`, `servo`, or a path to a `.safetensors` policy.
+/// `random`, `servo`, `planner` (privileged: it reads the simulator's
+/// truth, so only the embedded backend has it), or a path to a
+/// `.safetensors` policy.
 pub fn build_policy(spec: &str, cfg: &RunConfig, env: &Env) -> anyhow::Result<Box<dyn Policy>> {
+    let commands = || {
+        (0..env.action_count())
+            .filter_map(|a| env.command(a))
+            .collect()
+    };
     match spec {
         "random" => Ok(Box::new(RandomPolicy::new(env.action_count()))),
-        "servo" => {
-            let commands = (0..env.action_count())
-                .filter_map(|a| env.command(a))
-                .collect();
-            Ok(Box::new(ServoPolicy::new(
-                cfg.servo.clone(),
-                commands,
-                cfg.task.observation.d_max,
+        "servo" => Ok(Box::new(ServoPolicy::new(
+            cfg.servo.clone(),
+            commands(),
+            cfg.task.observation.d_max,
+        ))),
+        "planner" => {
+            if !env.sim().has_truth() {
+                anyhow::bail!(
+                    "policy `planner` is privileged: it plans with the simulator's world and \
+                     state, which only the embedded backend gives (not --backend airsim)"
+                );
+            }
+            let camera = env.sim().camera();
+            Ok(Box::new(PlannerPolicy::new(
+                cfg.planner.clone(),
+                commands(),
+                cfg.task.control_period,
+                camera.fov_h,
+                (camera.width, camera.height),
             )))
         }
         path if path.ends_with(".safetensors") => {
             Ok(Box::new(AgentPolicy::load(Path::new(path), env)?))
         }
         other => anyhow::bail!(
-            "unknown policy {other:?}: expected `random`, `servo` or a path to a .safetensors file"
+            "unknown policy {other:?}: expected `random`, `servo`, `planner` or a path to a .safetensors file"
         ),
     }
 }

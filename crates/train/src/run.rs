@@ -342,8 +342,8 @@ impl Trainer {
                         s.terminated,
                         s.truncated,
                     )?;
-                    if let Some(l) = label {
-                        self.agent.observe_label(l)?;
+                    if let (Some(l), Some(t)) = (label, teacher.as_ref()) {
+                        observe_label(&mut self.agent, t, l)?;
                     }
                 }
                 stats.record(s.reward, &s.info, s.truncated);
@@ -378,8 +378,8 @@ impl Trainer {
             // 3. remember the transition (with the teacher's label), 4. learn from replay.
             self.agent
                 .observe_step(action, s.reward, s.obs.latest(), s.terminated, s.truncated)?;
-            if let Some(l) = label {
-                self.agent.observe_label(l)?;
+            if let (Some(l), Some(t)) = (label, teacher.as_ref()) {
+                observe_label(&mut self.agent, t, l)?;
             }
             if let Some(u) = self.agent.train_step(step)? {
                 self.state.loss_sum += u.loss as f64;
@@ -656,6 +656,16 @@ fn progress_bar(show: bool, total: u64, pos: u64) -> ProgressBar {
     );
     bar.set_position(pos);
     bar
+}
+
+/// Records the teacher's label of the step just observed: its costs of every
+/// action when it scores them (the planner's dense labels), else its action.
+fn observe_label(agent: &mut Agent, teacher: &dyn Policy, label: usize) -> anyhow::Result<()> {
+    match teacher.action_costs() {
+        Some(costs) => agent.observe_label_costs(costs)?,
+        None => agent.observe_label(label)?,
+    }
+    Ok(())
 }
 
 fn now_secs() -> f64 {

@@ -7,7 +7,7 @@ use crate::fused::layout::NetLayout;
 use crate::fused::net::{
     backward, conv1_forward, forward, forward_rest, grow, Acts, Grads, Scratch,
 };
-use crate::learner::{check_labels, double_dqn_targets, margin_term, UpdateStats};
+use crate::learner::{check_labels, double_dqn_targets, margin_term, margins_of, UpdateStats};
 use crate::qnet::HIDDEN;
 use crate::replay::Batch;
 use crate::replay::NO_LABEL;
@@ -19,6 +19,8 @@ use std::sync::Mutex;
 pub struct UpdateParams {
     pub gamma: f32,
     pub huber_delta: f32,
+    /// The TD loss's weight ([`crate::AgentConfig::td_weight`]).
+    pub td_weight: f32,
     pub max_grad_norm: f64,
     /// The imitation term's weight (0: off) and margin ([`crate::learner::margin_term`]).
     pub imitation_weight: f32,
@@ -199,8 +201,8 @@ impl FusedLearner {
             let q = w.s.q[i * n + a as usize];
             let d = q - yi;
             let c = d.abs().min(delta);
-            loss += 0.5 * c * c + (d.abs() - c) * delta;
-            dq[i * n + a as usize] = d.clamp(-delta, delta) / b as f32;
+            loss += hp.td_weight * (0.5 * c * c + (d.abs() - c) * delta);
+            dq[i * n + a as usize] = hp.td_weight * d.clamp(-delta, delta) / b as f32;
             q_sa.push(q);
         }
         if hp.imitation_weight > 0.0 {
@@ -210,7 +212,8 @@ impl FusedLearner {
                     continue;
                 }
                 let l = l as usize;
-                let (j, a_star) = margin_term(&w.s.q[i * n..(i + 1) * n], l, hp.imitation_margin);
+                let q = &w.s.q[i * n..(i + 1) * n];
+                let (j, a_star) = margin_term(q, l, margins_of(batch, i, n), hp.imitation_margin);
                 loss += hp.imitation_weight * j;
                 dq[i * n + a_star] += scale;
                 dq[i * n + l] -= scale;

@@ -253,3 +253,33 @@ fn config_parses_from_toml_with_defaults_and_rejects_unknown_keys() {
         .to_string();
     assert!(err.contains("gama"), "{err}");
 }
+
+/// A teacher's costs become its label (the cheapest action) and, with
+/// `imitation_cost_scale`, margins that grow with each action's extra cost
+/// up to `imitation_margin`; without the scale only the label is kept.
+#[test]
+fn label_costs_become_the_label_and_scaled_margins() {
+    let mut env = ToyEnv::new(SMALL);
+    let costs = [3.0, 1.0, 1.25, f32::INFINITY];
+    for (scale, want) in [(0.5, Some([0.8, 0.0, 0.4, 0.8])), (0.0, None)] {
+        let c = AgentConfig {
+            imitation_weight: 1.0,
+            imitation_cost_scale: scale,
+            ..cfg("epsilon")
+        };
+        let mut agent = Agent::new(c, SMALL, 4, 100, 1).unwrap();
+        agent.observe_reset(&env.reset()).unwrap();
+        let (r, f, term, trunc) = env.step(0);
+        agent.observe_step(0, r, &f, term, trunc).unwrap();
+        agent.observe_label_costs(&costs).unwrap();
+        let e = err_text(agent.observe_label_costs(&[1.0, 2.0]));
+        assert!(e.contains("2 values, expected 4"), "{e}");
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let b = agent.replay().sample(1, &mut rng).unwrap();
+        assert_eq!(b.labels, [1]);
+        match want {
+            Some(m) => assert_eq!(b.margins, m),
+            None => assert!(b.margins.is_empty()),
+        }
+    }
+}

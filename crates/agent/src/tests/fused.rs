@@ -65,10 +65,11 @@ fn candle_grads(l: &Learner, b: &Batch) -> (f32, Vec<f32>, Vec<f32>, Vec<Vec<f32
 /// Loss, `Q(s, a)`, targets and all fourteen parameter gradients of the
 /// fused learner agree with candle's to 1e-4 on a fixed batch.
 fn check_gradients(shape: ObsShape, n_actions: usize, b: usize, seed: u64) {
-    check_gradients_with(&EXACT, shape, n_actions, b, seed, &[]);
+    check_gradients_with(&EXACT, shape, n_actions, b, seed, &[], &[]);
 }
 
-/// [`check_gradients`] under `cfg`, with the batch's `labels`.
+/// [`check_gradients`] under `cfg`, with the batch's `labels` and dense
+/// `margins` (`[b, n_actions]` or empty).
 fn check_gradients_with(
     cfg: &AgentConfig,
     shape: ObsShape,
@@ -76,6 +77,7 @@ fn check_gradients_with(
     b: usize,
     seed: u64,
     labels: &[u32],
+    margins: &[f32],
 ) {
     let cfg = cfg.clone();
     let c = learner_for(&cfg, shape, n_actions, LearnerKind::Candle, seed);
@@ -95,6 +97,7 @@ fn check_gradients_with(
     );
     let batch = Batch {
         labels: labels.to_vec(),
+        margins: margins.to_vec(),
         ..batch
     };
     let (loss_c, q_c, y_c, g_c) = candle_grads(&c, &batch);
@@ -147,10 +150,42 @@ fn fused_imitation_term_matches_candle() {
     };
     let quick = shape(4, 42, 42);
     let labels = [3, NO_LABEL, 0, 7, NO_LABEL, 5];
-    check_gradients_with(&cfg, quick, 8, labels.len(), 11, &labels);
+    check_gradients_with(&cfg, quick, 8, labels.len(), 11, &labels, &[]);
     // A label equal to the sample's action, and a batch with no label at all.
-    check_gradients_with(&cfg, quick, 8, 2, 12, &[0, 1]);
-    check_gradients_with(&cfg, quick, 8, 2, 13, &[NO_LABEL, NO_LABEL]);
+    check_gradients_with(&cfg, quick, 8, 2, 12, &[0, 1], &[]);
+    check_gradients_with(&cfg, quick, 8, 2, 13, &[NO_LABEL, NO_LABEL], &[]);
+}
+
+/// Dense labels (per-action margins from a teacher's costs), with a row of
+/// NaN (no margins: the constant one) and an unlabelled sample: the fused
+/// learner's loss and gradients equal candle's.
+#[test]
+fn fused_dense_margins_match_candle() {
+    use crate::replay::NO_LABEL;
+    let cfg = AgentConfig {
+        imitation_weight: 1.5,
+        imitation_margin: 0.8,
+        ..EXACT.clone()
+    };
+    let quick = shape(4, 42, 42);
+    let labels = [2, 0, NO_LABEL, 3];
+    let nan = f32::NAN;
+    #[rustfmt::skip]
+    let margins = [
+        0.8, 0.0, 0.0, 0.3,  // two actions as good as the label's
+        nan, nan, nan, nan,  // labelled without costs
+        nan, nan, nan, nan,  // unlabelled
+        0.1, 0.8, 0.5, 0.0,
+    ];
+    check_gradients_with(&cfg, quick, 4, labels.len(), 14, &labels, &margins);
+    // The imitation term alone (no TD loss), and a halved TD loss.
+    for td_weight in [0.0, 0.5] {
+        let cfg = AgentConfig {
+            td_weight,
+            ..cfg.clone()
+        };
+        check_gradients_with(&cfg, quick, 4, labels.len(), 15, &labels, &margins);
+    }
 }
 
 /// Updates on a fixed batch with a strong imitation term make each

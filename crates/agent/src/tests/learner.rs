@@ -64,6 +64,7 @@ pub(crate) fn batch_for(
             .map(|i| (i % truncated_every == 1) as u8 as f32)
             .collect(),
         labels: Vec::new(),
+        margins: Vec::new(),
     }
 }
 

@@ -233,3 +233,51 @@ fn labels_follow_their_transition_through_save_and_wrap() {
     let d = buf.sample(64, &mut rng).unwrap();
     assert!(d.labels.iter().all(|&l| l == NO_LABEL), "{:?}", d.labels);
 }
+
+/// Dense labels: each transition's margins are sampled with it (a row of
+/// NaN where a step has none, including steps pushed before the first
+/// dense label), survive save and load, and are cleared on overwrite; a
+/// row of the wrong width or with a NaN is refused.
+#[test]
+fn dense_margins_follow_their_transition_through_save_and_wrap() {
+    let mut buf = ReplayBuffer::new(1, 1, 6);
+    buf.push_reset(&[0]).unwrap();
+    for t in 1..=4u8 {
+        buf.push_step(0, 0.0, &[t], false, false).unwrap();
+        if t >= 2 {
+            let m = t as f32 / 10.0;
+            buf.label_newest_dense(0, &[0.0, m, 2.0 * m]).unwrap();
+        }
+    }
+    let e = buf
+        .label_newest_dense(0, &[0.0, 1.0])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("2 values, expected 3"), "{e}");
+    assert!(buf.label_newest_dense(0, &[0.0, f32::NAN, 1.0]).is_err());
+    assert_eq!(buf.bytes_per_transition(), 1 + 8 + 4 * 4 + 1);
+    let check = |b: &crate::replay::Batch| {
+        for (i, next) in b.next_obs.iter().enumerate() {
+            let t = (next * 255.0).round() as u8;
+            let row = &b.margins[3 * i..3 * i + 3];
+            if t >= 2 {
+                let m = t as f32 / 10.0;
+                assert_eq!(row, [0.0, m, 2.0 * m], "transition into frame {t}");
+            } else {
+                assert!(row.iter().all(|v| v.is_nan()), "frame {t}: {row:?}");
+            }
+        }
+    };
+    let b = buf.sample(64, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    check(&b);
+    let dir = tempfile::tempdir().unwrap();
+    let path = saved(&buf, &dir);
+    let mut back = ReplayBuffer::new(1, 1, 6);
+    back.load(&path).unwrap();
+    check(&back.sample(64, &mut ChaCha8Rng::seed_from_u64(4)).unwrap());
+    for t in 5..=12u8 {
+        buf.push_step(0, 0.0, &[t], false, false).unwrap();
+    }
+    let d = buf.sample(64, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+    assert!(d.margins.iter().all(|v| v.is_nan()));
+}

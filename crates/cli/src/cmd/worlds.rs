@@ -171,18 +171,31 @@ pub fn write_per_world(
     rows: &[(String, EpisodeStats)],
 ) -> anyhow::Result<()> {
     let mut out = String::from(
-        "policy,world,world_seed,episode_seed,return,length,collided,detected_steps\n",
+        "policy,world,world_seed,episode_seed,return,length,collided,detected_steps,layout,end,follow_rate\n",
     );
+    let mut layouts = std::collections::HashMap::new();
     for (policy, e) in rows {
-        let (world, world_seed) = if cfg.world == GENERATED {
+        let (world, world_seed, layout) = if cfg.world == GENERATED {
             let ws = cfg.worlds.world_seed(e.seed);
-            (format!("generated-{ws}"), ws.to_string())
+            if let std::collections::hash_map::Entry::Vacant(slot) = layouts.entry(ws) {
+                let file = skyfollow_sim::world::generate(ws, &cfg.worlds.generator)?;
+                let layout = skyfollow_sim::world::generate::layout_of(&file).unwrap_or("");
+                slot.insert(layout.to_string());
+            }
+            let layout = &layouts[&ws];
+            (format!("generated-{ws}"), ws.to_string(), layout.clone())
         } else {
-            (cfg.world.clone(), String::new())
+            (cfg.world.clone(), String::new(), String::new())
         };
         out += &format!(
-            "{policy},{world},{world_seed},{},{:.4},{},{},{}\n",
-            e.seed, e.episode_return, e.length, e.collided, e.tracked_steps
+            "{policy},{world},{world_seed},{},{:.4},{},{},{},{layout},{},{:.4}\n",
+            e.seed,
+            e.episode_return,
+            e.length,
+            e.collided,
+            e.tracked_steps,
+            e.end.as_str(),
+            e.follow_rate()
         );
     }
     write(path, &out)

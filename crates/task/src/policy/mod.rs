@@ -1,11 +1,14 @@
 //! Policies: anything that maps what the agent sees to an action index.
 //!
-//! The baselines live here (`random`, `servo`); a trained D3QN agent is
+//! The baselines live here (`random`, `servo`), and the privileged
+//! `planner` teacher; a trained D3QN agent is
 //! wrapped as a `Policy` by the training crate.
 
+mod planner;
 mod random;
 mod servo;
 
+pub use planner::{PlannerConfig, PlannerPolicy};
 pub use random::RandomPolicy;
 pub use servo::{ServoConfig, ServoPolicy};
 
@@ -19,6 +22,13 @@ pub trait Policy {
     /// Called at each episode start with the episode's seed.
     fn reset(&mut self, _seed: u64) {}
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize;
+    /// Each action's cost at the last [`Self::act`] (lower is better; the
+    /// action taken is the cheapest), for a teacher that scores them all:
+    /// dense labels for the student. `None` (default) for a policy that
+    /// only picks one.
+    fn action_costs(&self) -> Option<&[f32]> {
+        None
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -30,5 +40,8 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     }
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
         (**self).act(obs, info)
+    }
+    fn action_costs(&self) -> Option<&[f32]> {
+        (**self).action_costs()
     }
 }

@@ -97,6 +97,13 @@ pub fn source_name(seed: u64) -> String {
     format!("generated:{seed}")
 }
 
+/// The layout (one of [`config::LAYOUTS`]) a generated world file was drawn
+/// from, read back from its description; `None` for another world file.
+pub fn layout_of(file: &WorldFile) -> Option<&str> {
+    let rest = file.description.strip_prefix("generated world ")?;
+    rest.split_once(": ")?.1.split_whitespace().next()
+}
+
 /// One attempt's world: a pure function of `(seed, attempt, cfg)`.
 pub(crate) fn draw(seed: u64, attempt: u32, cfg: &GeneratorConfig) -> WorldFile {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
