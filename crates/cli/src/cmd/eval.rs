@@ -11,7 +11,7 @@ use skyfollow_train::setup::build_env;
 /// episodes.
 #[derive(Args)]
 pub struct EvalArgs {
-    /// `random`, `servo`, or a trained policy file (`*.safetensors`); several,
+    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`); several,
     /// comma-separated, run on the same episodes and print side by side.
     #[arg(long, value_delimiter = ',', required = true)]
     pub policy: Vec<String>,

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 /// Options of `skyfollow record`.
 #[derive(Args)]
 pub struct RecordArgs {
-    /// `random`, `servo`, or a trained policy file (`*.safetensors`).
+    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`).
     #[arg(long)]
     pub policy: String,
     /// World, config and backend, as for `eval`.
