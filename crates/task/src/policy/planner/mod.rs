@@ -27,7 +27,10 @@
 //!   the person over the floor plan ([`field`]), beyond the standoff
 //!   (`w_goal`), so that a dead end or a turn-back is solved by backing
 //!   off along the corridor, not by waiting against the wall;
-//! - a change of command (`w_smooth`).
+//! - a change of command (`w_smooth`);
+//! - flying where the camera does not look (`w_blind`: the horizontal
+//!   speed outside the field of view), which a student with one forward
+//!   camera cannot see to imitate.
 //!
 //! The person's future is a constant-velocity prediction (stopped at the
 //! first wall it would walk into). Each action's cost is the best of its
@@ -119,6 +122,12 @@ pub struct PlannerConfig {
     /// Times the squared command change (forward /2 m/s, vertical /1 m/s,
     /// yaw rate /60 deg/s).
     pub w_smooth: f32,
+    /// Per step, per m/s of horizontal speed, scaled by how far outside
+    /// the camera's horizontal field of view the motion points (0 inside
+    /// it, 1 straight backwards). `0` (default) leaves the teacher free to
+    /// back into space its student cannot see; the distillation recipe
+    /// (`configs/planner.toml`) sets it.
+    pub w_blind: f32,
     /// Floor-plan cell size for the walked distance, metres.
     pub grid_resolution: f32,
 }
@@ -153,6 +162,7 @@ impl Default for PlannerConfig {
             turn_back_speed: 1.3,
             turn_back_horizon: 1.0,
             w_smooth: 0.05,
+            w_blind: 0.0,
             grid_resolution: 0.25,
         }
     }
@@ -165,7 +175,7 @@ impl PlannerConfig {
         let at_least_0 = skyfollow_sim::keyed!(self: standoff, tolerance, margin, soft_clearance,
             min_height, max_height, collision_cost, w_view, w_bearing, w_occlusion, w_distance,
             w_front, w_clearance, w_height, w_goal, w_personal, personal_space, w_turn_back,
-            turn_back_speed, turn_back_horizon, w_smooth);
+            turn_back_speed, turn_back_horizon, w_smooth, w_blind);
         let ok = |v: f32| v.is_finite() && v >= 0.0;
         check_all("planner", &at_least_0, ok, "a finite number >= 0")?;
         let positive = skyfollow_sim::keyed!(self: grid_resolution, discount);
@@ -617,6 +627,14 @@ impl Context<'_> {
         let h = -p.z;
         let dh = (cfg.min_height - h).max(h - cfg.max_height).max(0.0);
         j += cfg.w_height * dh * dh;
+        let v = d.velocity.truncate();
+        let speed = v.length();
+        if cfg.w_blind > 0.0 && speed > 0.2 {
+            let off = wrap_angle(v.y.atan2(v.x) - d.yaw).abs() - self.half_fov_h;
+            if off > 0.0 {
+                j += cfg.w_blind * speed * off / (std::f32::consts::PI - self.half_fov_h);
+            }
+        }
         j
     }
 
