@@ -24,11 +24,11 @@ fn env(world: World, steps: usize) -> Env {
     .unwrap()
 }
 
-fn planner(e: &Env) -> PlannerPolicy {
+fn planner(e: &Env, cfg: PlannerConfig) -> PlannerPolicy {
     let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
     let cam = e.sim().camera();
     PlannerPolicy::new(
-        PlannerConfig::default(),
+        cfg,
         commands,
         e.config().control_period,
         cam.fov_h,
@@ -48,17 +48,60 @@ block = { color = [150, 110, 170] }
 /// One episode of the planner in `world` (a world file without its
 /// materials), with the drone's positions.
 fn fly(world: &str, seed: u64, steps: usize) -> (EpisodeStats, Vec<glam::Vec3>, Vec<usize>) {
+    let (stats, path, actions, _) = fly_with(PlannerConfig::default(), world, seed, steps);
+    (stats, path, actions)
+}
+
+/// [`fly`] with `cfg`; also the steps that flew faster than 0.3 m/s in a
+/// direction outside the camera's horizontal field of view.
+fn fly_with(
+    cfg: PlannerConfig,
+    world: &str,
+    seed: u64,
+    steps: usize,
+) -> (EpisodeStats, Vec<glam::Vec3>, Vec<usize>, usize) {
     let world = World::from_toml(&format!("{world}{MATERIALS}"), "test").unwrap();
     let mut e = env(world, steps);
-    let mut p = planner(&e);
-    let mut path = Vec::new();
-    let mut actions = Vec::new();
+    let mut p = planner(&e, cfg);
+    let half_fov = e.sim().camera().fov_h / 2.0;
+    let (mut path, mut actions, mut blind) = (Vec::new(), Vec::new(), 0);
     let stats = run_episode(&mut e, &mut p, seed, |_, a, s| {
         path.push(s.info.drone.position);
         actions.push(a);
+        let t = s
+            .info
+            .truth
+            .as_ref()
+            .expect("the embedded simulator gives its truth");
+        let v = t.drone.velocity.truncate();
+        let off = (v.y.atan2(v.x) - t.drone.pose.yaw + std::f32::consts::PI)
+            .rem_euclid(std::f32::consts::TAU)
+            - std::f32::consts::PI;
+        blind += usize::from(v.length() > 0.3 && off.abs() > half_fov);
     })
     .unwrap();
-    (stats, path, actions)
+    (stats, path, actions, blind)
+}
+
+/// `w_blind` keeps the planner's flight where its camera looks: in the
+/// dead end, where the person walks into the drone, it backs off blind
+/// less often than without it, and still survives.
+#[test]
+fn w_blind_keeps_the_flight_in_view() {
+    let blind = |w_blind| {
+        let cfg = PlannerConfig {
+            w_blind,
+            ..PlannerConfig::default()
+        };
+        let (s, _, _, blind) = fly_with(cfg, DEAD_END, 1, 400);
+        assert_eq!(s.end, EpisodeEnd::Truncated, "w_blind {w_blind}: {s:?}");
+        blind
+    };
+    let (free, kept) = (blind(0.0), blind(2.0));
+    assert!(
+        kept < free,
+        "blind steps: {kept} with w_blind 2, {free} without"
+    );
 }
 
 /// A 12 m corridor closed at both ends: the person walks to the end, turns
