@@ -41,7 +41,7 @@ pub use backend::AirSimSim;
 pub use client::AirSimClient;
 pub use config::AirSimConfig;
 pub use detector::AirSimDetector;
-pub use server::{Server, ServerHandle};
+pub use server::{Autopilot, Server, ServerHandle, VehicleView};
 
 /// skyfollow's extension: `skyfollowVersion() -> int`, answered only by
 /// `skyfollow serve` (a real AirSim answers "unknown method").

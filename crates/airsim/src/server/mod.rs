@@ -23,7 +23,7 @@ mod images;
 mod world;
 
 pub use handlers::{EXTENSION_VERSION, METHODS, SERVER_VERSION};
-pub use world::{PERSON_NAME, VEHICLE_NAME};
+pub use world::{Autopilot, VehicleView, PERSON_NAME, VEHICLE_NAME};
 
 use crate::rpc::{encode_result_raw, Connection, Decoder, Limits, Message, RpcError};
 use rmpv::Value;
@@ -109,6 +109,21 @@ impl Server {
     /// plain AirSim server (tests of the generic client path use this).
     pub fn without_extensions(self) -> Self {
         self.shared.lock().extensions = false;
+        self
+    }
+
+    /// Puts a flight controller on the vehicle (`serve --mavlink`); it is
+    /// reset with the world at once, and at every reset after.
+    pub fn with_autopilot(self, autopilot: Box<dyn Autopilot>) -> Self {
+        let mut autopilot = autopilot;
+        let mut w = self.shared.lock();
+        // The world was reset at bind: the autopilot starts from that state.
+        autopilot.reset(&VehicleView {
+            sim: &w.sim,
+            origin: w.origin,
+        });
+        w.autopilot = Some(autopilot);
+        drop(w);
         self
     }
 

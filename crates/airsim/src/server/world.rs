@@ -99,6 +99,33 @@ pub(crate) struct ServedWorld {
     pub touched_down: bool,
     /// Answer skyfollow's extension methods (off: behave like a real AirSim).
     pub extensions: bool,
+    /// The flight controller riding on the vehicle (`serve --mavlink`).
+    pub autopilot: Option<Box<dyn Autopilot>>,
+}
+
+/// A flight controller riding on the served vehicle (`skyfollow serve
+/// --mavlink`, crates/mavlink). It is ticked before every physics step, in
+/// simulated time, as a SITL autopilot runs on its simulator's clock: a
+/// paused world's autopilot is paused too, and a lock-step client that sends
+/// a MAVLink packet before `simContinueForTime` has it read in the first
+/// tick, so such runs stay deterministic.
+pub trait Autopilot: Send {
+    /// Before a physics step of `dt` seconds: read what arrived, send what is
+    /// due, and return the command to hold through the step, or `None` to
+    /// leave the vehicle to the AirSim API's moves (a disarmed vehicle).
+    fn tick(&mut self, vehicle: &VehicleView<'_>, dt: f64) -> Option<VelocityCommand>;
+    /// The world was reset (AirSim's `reset`, `skyfollowReset`): the vehicle
+    /// stands on the floor at its start point again.
+    fn reset(&mut self, vehicle: &VehicleView<'_>);
+}
+
+/// What an [`Autopilot`] sees of the served world: the simulator (read
+/// only) and the vehicle's start point, the origin of its local frame.
+pub struct VehicleView<'a> {
+    /// The embedded simulator.
+    pub sim: &'a EmbeddedSim,
+    /// The drone's world position at reset.
+    pub origin: Vec3,
 }
 
 impl ServedWorld {
@@ -116,6 +143,7 @@ impl ServedWorld {
             filters: Default::default(),
             extensions: true,
             touched_down: false,
+            autopilot: None,
         };
         w.reset(seed)?;
         Ok(w)
@@ -132,6 +160,13 @@ impl ServedWorld {
         self.end_motion();
         self.api_control = false;
         self.armed = false;
+        if let Some(mut ap) = self.autopilot.take() {
+            ap.reset(&VehicleView {
+                sim: &self.sim,
+                origin: self.origin,
+            });
+            self.autopilot = Some(ap);
+        }
         Ok(())
     }
 
@@ -164,9 +199,40 @@ impl ServedWorld {
         self.sim.set_command(VelocityCommand::default());
     }
 
+    /// Advances the world by `dt` seconds: with an autopilot, in physics
+    /// steps, each after a tick of it; the autopilot's command when it gives
+    /// one (an AirSim move in flight then ends), the AirSim API's motion
+    /// otherwise.
+    pub fn advance(&mut self, dt: f64) {
+        let Some(mut ap) = self.autopilot.take() else {
+            return self.advance_motion(dt);
+        };
+        let step = 1.0 / self.sim.config().physics_hz as f64;
+        let mut left = dt;
+        while left > 1e-9 {
+            let chunk = left.min(step);
+            let view = VehicleView {
+                sim: &self.sim,
+                origin: self.origin,
+            };
+            match ap.tick(&view, chunk) {
+                Some(cmd) => {
+                    if self.motion.is_some() {
+                        self.end_motion();
+                    }
+                    self.sim.set_command(cmd);
+                    self.sim.step_physics(chunk);
+                }
+                None => self.advance_motion(chunk),
+            }
+            left -= chunk;
+        }
+        self.autopilot = Some(ap);
+    }
+
     /// Advances the world by `dt` seconds: the current motion for as long as
     /// it lasts, then hovering.
-    pub fn advance(&mut self, dt: f64) {
+    fn advance_motion(&mut self, dt: f64) {
         let mut left = dt;
         let step = 1.0 / self.sim.config().physics_hz as f64;
         while left > 0.0 {
