@@ -35,7 +35,11 @@ enum Command {
     /// Benchmarks, each printing one JSON object with `--json`.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
-    /// Serve an embedded world over AirSim's RPC API (for AirSim clients).
+    /// Fly a policy on a MAVLink autopilot (PX4 offboard, ArduPilot guided)
+    /// as a companion computer, with failsafes; images from an AirSim server.
+    Fly(cmd::fly::FlyArgs),
+    /// Serve an embedded world over AirSim's RPC API (for AirSim clients),
+    /// and with --mavlink as a MAVLink vehicle.
     Serve(cmd::serve::ServeArgs),
     /// Find people in PNG/JPEG pictures and draw the boxes.
     Detect(cmd::detect::DetectArgs),
@@ -58,6 +62,7 @@ fn main() {
         Command::Plot(a) => cmd::plot::plot(a),
         Command::Compare(a) => cmd::plot::compare(a),
         Command::Bench(c) => cmd::bench::run(c),
+        Command::Fly(a) => cmd::fly::run(a),
         Command::Serve(a) => cmd::serve::run(a),
         Command::Detect(a) => cmd::detect::run(a),
         Command::Models(c) => cmd::models::run(c),

@@ -12,6 +12,7 @@ use std::path::Path;
 pub use skyfollow_agent::AgentConfig;
 pub use skyfollow_airsim::AirSimConfig;
 pub use skyfollow_detect::SsdliteConfig;
+pub use skyfollow_mavlink::FlyConfig;
 pub use skyfollow_sim::world::{GeneratorConfig, WorldsConfig};
 pub use skyfollow_sim::SimConfig;
 use skyfollow_task::policy::ServoConfig;
@@ -39,6 +40,9 @@ pub struct RunConfig {
     pub servo: ServoConfig,
     /// The AirSim backend's settings (`--backend airsim`).
     pub airsim: AirSimConfig,
+    /// `skyfollow fly`'s settings: autopilot, setpoint stream, clamps,
+    /// fence and failsafes (crates/mavlink, docs/flying.md).
+    pub fly: FlyConfig,
 }
 
 impl Default for RunConfig {
@@ -54,6 +58,7 @@ impl Default for RunConfig {
             train: TrainConfig::default(),
             servo: ServoConfig::default(),
             airsim: AirSimConfig::default(),
+            fly: FlyConfig::default(),
         }
     }
 }
@@ -343,6 +348,7 @@ impl RunConfig {
             }
         }
         self.airsim.validate().map_err(anyhow::Error::msg)?;
+        self.fly.validate().map_err(anyhow::Error::msg)?;
         self.detector.validate(self.sim.width, self.sim.height)?;
         Ok(())
     }
@@ -513,6 +519,12 @@ mod tests {
                 "-2",
             ),
             ("[detector]\nkind = \"yolo\"\n", "detector.kind", "\"yolo\""),
+            ("[fly]\nfence_radius_m = -1.0\n", "fly.fence_radius_m", "-1"),
+            (
+                "[fly]\nlost_action = \"rtl\"\n",
+                "fly.lost_action",
+                "\"rtl\"",
+            ),
         ] {
             let e = refused(text);
             let want = format!("bad value for `{key}`: {value}: expected ");

@@ -1,10 +1,12 @@
 //! Policies by name: `random`, `servo`, or a trained `*.safetensors` file.
 
 use crate::config::RunConfig;
-use crate::setup::Env;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
-use skyfollow_task::{ActionSpec, Observation, Policy, RandomPolicy, ServoPolicy, StepInfo};
+use skyfollow_sim::Simulator;
+use skyfollow_task::{
+    ActionSpec, Detector, FollowEnv, Observation, Policy, RandomPolicy, ServoPolicy, StepInfo,
+};
 use std::path::Path;
 
 /// A trained D3QN acting greedily.
@@ -15,7 +17,10 @@ pub struct AgentPolicy {
 
 impl AgentPolicy {
     /// Loads a policy file, checking it fits the Env's observation and actions.
-    pub fn load(path: &Path, env: &Env) -> anyhow::Result<Self> {
+    pub fn load<S: Simulator, D: Detector>(
+        path: &Path,
+        env: &FollowEnv<S, D>,
+    ) -> anyhow::Result<Self> {
         let [frames, height, width] = env.observation_space().shape;
         let shape = ObsShape {
             frames,
@@ -91,8 +96,13 @@ pub fn fit_observation(cfg: &mut RunConfig, shape: ObsShape) {
     cfg.sim.width = shape.width;
 }
 
-/// `random`, `servo`, or a path to a `.safetensors` policy.
-pub fn build_policy(spec: &str, cfg: &RunConfig, env: &Env) -> anyhow::Result<Box<dyn Policy>> {
+/// `random`, `servo`, or a path to a `.safetensors` policy, for any Env
+/// (the in-process one, or `fly`'s over MAVLink).
+pub fn build_policy<S: Simulator, D: Detector>(
+    spec: &str,
+    cfg: &RunConfig,
+    env: &FollowEnv<S, D>,
+) -> anyhow::Result<Box<dyn Policy>> {
     match spec {
         "random" => Ok(Box::new(RandomPolicy::new(env.action_count()))),
         "servo" => {

@@ -7,6 +7,7 @@ pub mod common;
 pub mod config;
 pub mod detect;
 pub mod eval;
+pub mod fly;
 pub mod models;
 pub mod plot;
 pub mod preview;

@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use skyfollow_airsim::Server;
+use skyfollow_mavlink::{wire, Flavour, Vehicle, VehicleParams};
 use skyfollow_sim::{EmbeddedSim, SimConfig};
 
 /// Options of `skyfollow serve`.
@@ -26,6 +27,20 @@ pub struct ServeArgs {
     /// Start paused (as after `simPause(true)`) instead of in real time.
     #[arg(long)]
     pub paused: bool,
+    /// Also make the drone a MAVLink vehicle at this address (an emulation
+    /// of PX4's documented behaviour, docs/flying.md): `udpout:HOST:PORT`
+    /// sends to a ground station or `skyfollow fly` listening there (PX4
+    /// SITL sends to 14540 for offboard programs), `udpin:HOST:PORT` answers
+    /// whoever sends to it.
+    #[arg(long, value_name = "ADDR")]
+    pub mavlink: Option<String>,
+    /// Which autopilot the MAVLink vehicle emulates: px4 or ardupilot.
+    #[arg(long, default_value = "px4", requires = "mavlink")]
+    pub mavlink_autopilot: String,
+    /// Fault injection: the MAVLink vehicle fails its preflight checks and
+    /// denies arming.
+    #[arg(long, requires = "mavlink")]
+    pub mavlink_deny_arming: bool,
 }
 
 /// Loads the world, binds the address, prints it (`listening on ADDR`, the
@@ -38,9 +53,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(h) = args.height {
         cfg.height = h;
     }
+    let start_altitude = cfg.start_altitude;
     let sim =
         EmbeddedSim::load(&args.world, cfg).with_context(|| format!("--world {}", args.world))?;
-    let server = Server::bind(sim, args.seed, &args.addr)
+    let mut server = Server::bind(sim, args.seed, &args.addr)
         .with_context(|| {
             format!(
                 "--addr {}: expected a free HOST:PORT such as 127.0.0.1:41451",
@@ -48,6 +64,20 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             )
         })?
         .start_paused(args.paused);
+    if let Some(addr) = &args.mavlink {
+        let flavour = Flavour::parse(&args.mavlink_autopilot)
+            .map_err(|e| anyhow::anyhow!("--mavlink-autopilot: {e}"))?;
+        let mut params = VehicleParams::new(flavour);
+        // So that `fly` starts an episode where `eval` does.
+        params.takeoff_altitude_m = start_altitude;
+        params.deny_arming = args.mavlink_deny_arming;
+        let conn = wire::open(addr).map_err(|e| anyhow::anyhow!("--mavlink: {e}"))?;
+        server = server.with_autopilot(Box::new(Vehicle::new(conn, params)));
+        eprintln!(
+            "skyfollow serve: MAVLink vehicle at {addr}, emulating {} from its documentation (not a SITL)",
+            args.mavlink_autopilot
+        );
+    }
     let addr = server.local_addr();
     if !addr.ip().is_loopback() {
         eprintln!("warning: serving on {addr}, reachable from other machines; the AirSim API has no authentication");
