@@ -2,12 +2,12 @@
 //! `*.safetensors` file.
 
 use crate::config::RunConfig;
-use crate::setup::Env;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
 use skyfollow_sim::Simulator;
 use skyfollow_task::{
-    ActionSpec, Observation, PlannerPolicy, Policy, RandomPolicy, ServoPolicy, StepInfo,
+    ActionSpec, Detector, FollowEnv, Observation, PlannerPolicy, Policy, RandomPolicy,
+    ServoPolicy, StepInfo,
 };
 use std::path::Path;
 
@@ -19,7 +19,10 @@ pub struct AgentPolicy {
 
 impl AgentPolicy {
     /// Loads a policy file, checking it fits the Env's observation and actions.
-    pub fn load(path: &Path, env: &Env) -> anyhow::Result<Self> {
+    pub fn load<S: Simulator, D: Detector>(
+        path: &Path,
+        env: &FollowEnv<S, D>,
+    ) -> anyhow::Result<Self> {
         let [frames, height, width] = env.observation_space().shape;
         let shape = ObsShape {
             frames,
@@ -97,8 +100,13 @@ pub fn fit_observation(cfg: &mut RunConfig, shape: ObsShape) {
 
 /// `random`, `servo`, `planner` (privileged: it reads the simulator's
 /// truth, so only the embedded backend has it), or a path to a
-/// `.safetensors` policy.
-pub fn build_policy(spec: &str, cfg: &RunConfig, env: &Env) -> anyhow::Result<Box<dyn Policy>> {
+/// `.safetensors` policy, for any Env (the in-process one, or `fly`'s over
+/// MAVLink).
+pub fn build_policy<S: Simulator, D: Detector>(
+    spec: &str,
+    cfg: &RunConfig,
+    env: &FollowEnv<S, D>,
+) -> anyhow::Result<Box<dyn Policy>> {
     let commands = || {
         (0..env.action_count())
             .filter_map(|a| env.command(a))
