@@ -13,6 +13,11 @@ use std::sync::{Arc, Mutex};
 use msg::{MavCmd, MavMessage, MavResult};
 
 struct Bench {
+    /// Where the vehicle listens (for raw bytes).
+    vehicle_addr: std::net::SocketAddr,
+    /// The link's own socket, for raw bytes the vehicle accepts (its socket
+    /// is connected to this one).
+    raw: UdpSocket,
     server: ServerHandle,
     status: Arc<Mutex<VehicleStatus>>,
     link: Link,
@@ -26,6 +31,7 @@ const BODY_NED: msg::MavFrame = msg::MavFrame::MAV_FRAME_BODY_NED;
 fn bench() -> Bench {
     let fly_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let vehicle_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let vehicle_addr = vehicle_socket.local_addr().unwrap();
     vehicle_socket
         .connect(fly_socket.local_addr().unwrap())
         .unwrap();
@@ -45,6 +51,7 @@ fn bench() -> Bench {
         .start_paused(true)
         .with_autopilot(Box::new(vehicle))
         .spawn();
+    let raw = fly_socket.try_clone().unwrap();
     let link = Link::start(
         wire::open_udp(fly_socket, true).unwrap(),
         (1, 191),
@@ -53,6 +60,8 @@ fn bench() -> Bench {
     );
     let world = AirSimClient::connect(AirSimConfig::at(&server.local_addr().to_string())).unwrap();
     let mut b = Bench {
+        vehicle_addr,
+        raw,
         server,
         status,
         link,
@@ -87,10 +96,13 @@ impl Bench {
         }
     }
 
-    /// Sends `command` and advances the world until its ACK arrives.
+    /// Sends `command` (again every half second, as `fly` does) and
+    /// advances the world until its ACK arrives.
     fn command(&mut self, command: MavCmd, p: [f32; 7], stream: bool) -> MavResult {
-        self.link.send_command(command, p, 0).unwrap();
-        for _ in 0..100 {
+        for i in 0..100 {
+            if i % 10 == 0 {
+                self.link.send_command(command, p, i / 10).unwrap();
+            }
             self.run(0.05, stream);
             // The reader thread may take a moment after the tick.
             for _ in 0..20 {
@@ -192,4 +204,42 @@ fn arming_disarming_takeoff_and_unknown_commands_are_answered() {
         .events
         .iter()
         .any(|e| e.contains("disarmed after landing")));
+}
+
+#[test]
+fn malformed_packets_are_ignored_and_the_vehicle_goes_on() {
+    let mut b = bench();
+    let mut frames: Vec<Vec<u8>> = vec![
+        vec![],
+        vec![0xFD],
+        vec![0xFD, 0xFF, 0, 0, 0, 1, 1, 76, 0, 0],
+        vec![0xFE, 33, 0, 255, 190, 76],
+        (0..=255u8).collect(),
+    ];
+    // A valid COMMAND_LONG with its CRC spoilt, and cut short.
+    let mut good = Vec::new();
+    let arm = MavMessage::COMMAND_LONG(msg::COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        param1: 1.0,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    mavlink::write_v2_msg(&mut good, mavlink::MavHeader::default(), &arm).unwrap();
+    let mut bad_crc = good.clone();
+    let n = bad_crc.len();
+    bad_crc[n - 1] ^= 0xFF;
+    frames.push(bad_crc);
+    frames.push(good[..good.len() / 2].to_vec());
+    for f in &frames {
+        b.raw.send_to(f, b.vehicle_addr).unwrap();
+    }
+    b.run(0.2, false);
+    // The spoilt arm command did not arm; a good one still does (rust-mavlink
+    // reads UDP as a stream: the datagram after a truncated one may be lost,
+    // and the resend arrives).
+    assert!(!b.status().armed);
+    let r = b.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM, false);
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert!(b.status().armed);
 }
