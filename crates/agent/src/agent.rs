@@ -468,6 +468,18 @@ fn read_params(
         .collect()
 }
 
+/// A policy file's network as named tensors, from [`Policy::tensors_of`].
+#[derive(Clone, Debug)]
+pub struct PolicyTensors {
+    pub shape: ObsShape,
+    pub n_actions: usize,
+    /// `(name, shape, values)` in [`PARAM_NAMES`] order, PyTorch layout
+    /// (conv `[O, C, KH, KW]`, linear `[out, in]`), row-major.
+    pub params: Vec<(&'static str, Vec<usize>, Vec<f32>)>,
+    /// Every metadata key of the file (`format`, `frames`, ..., `actions`).
+    pub metadata: HashMap<String, String>,
+}
+
 /// A trained policy loaded for evaluation: the online network only, run by
 /// the fused CPU forward (the same numbers as the agent's own `act_greedy`).
 pub struct Policy {
@@ -563,6 +575,30 @@ impl Policy {
             actor: Actor::new(&layout),
             layout,
             params,
+        })
+    }
+
+    /// Every tensor and the metadata of a policy file's bytes, checked as
+    /// [`Self::from_bytes`] checks them (the format key, the shape and
+    /// action count, each tensor's name and shape) but without building the
+    /// network: for writing the same network in another format (`skyfollow
+    /// export onnx`). `origin` names the file in errors.
+    pub fn tensors_of(bytes: &[u8], origin: &str) -> Result<PolicyTensors, AgentError> {
+        let (shape, n_actions) = Self::shape_of(bytes, origin)?;
+        let shapes = param_shapes(shape, n_actions)?;
+        let params = read_params(bytes, origin, &shapes)?;
+        let metadata = read_metadata(bytes, origin)?;
+        Ok(PolicyTensors {
+            shape,
+            n_actions,
+            params: PARAM_NAMES
+                .iter()
+                .copied()
+                .zip(shapes)
+                .zip(params)
+                .map(|((n, s), d)| (n, s, d))
+                .collect(),
+            metadata,
         })
     }
 

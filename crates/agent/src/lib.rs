@@ -17,7 +17,7 @@ pub mod qnet;
 pub mod replay;
 pub mod simd;
 
-pub use agent::{Agent, Policy};
+pub use agent::{Agent, Policy, PolicyTensors};
 pub use config::{AgentConfig, ExplorationConfig, LearnerChoice, Precision, TargetUpdate};
 pub use explore::{Choice, Exploration, QSource};
 pub use io::AgentError;
