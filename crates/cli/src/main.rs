@@ -45,6 +45,10 @@ enum Command {
     /// Fetch and list model files (the only command that downloads).
     #[command(subcommand)]
     Models(cmd::models::ModelsCommand),
+    /// A trained policy for other runtimes: `export onnx` (docs/deploy.md),
+    /// and the arrays that check a runtime against skyfollow.
+    #[command(subcommand)]
+    Export(cmd::export::ExportCommand),
 }
 
 fn main() {
@@ -62,6 +66,7 @@ fn main() {
         Command::Detect(a) => cmd::detect::run(a),
         Command::Models(c) => cmd::models::run(c),
         Command::Worlds(c) => cmd::worlds::run(c),
+        Command::Export(c) => cmd::export::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -5,6 +5,40 @@ use skyfollow_train::setup::Backend;
 use skyfollow_train::RunConfig;
 use std::path::PathBuf;
 
+/// What flies an episode, where, from which seed and for how long: the same
+/// on `record` and `export observations`.
+#[derive(Args)]
+pub struct EpisodeArgs {
+    /// `random`, `servo`, or a trained policy file (`*.safetensors`).
+    #[arg(long)]
+    pub policy: String,
+    /// World, config and backend, as for `eval`.
+    #[command(flatten)]
+    pub task: TaskArgs,
+    /// Episode seed (of the first episode, where there are several: episode
+    /// i uses seed + i).
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// Step limit of each episode (default: the config's `task.max_steps`).
+    #[arg(long)]
+    pub steps: Option<usize>,
+}
+
+impl EpisodeArgs {
+    /// The config for flying the policy ([`TaskArgs::resolve_for_policy`])
+    /// with `--steps` as `task.max_steps` (0 is refused).
+    pub fn resolve(&self) -> anyhow::Result<RunConfig> {
+        let mut cfg = self.task.resolve_for_policy(&self.policy)?;
+        if let Some(n) = self.steps {
+            if n == 0 {
+                anyhow::bail!("--steps 0: expected at least 1 step");
+            }
+            cfg.task.max_steps = n;
+        }
+        Ok(cfg)
+    }
+}
+
 /// `--config`, `--world`, `--detector`, `--backend`: the same on `train`,
 /// `eval` and `record`, read into the same [`RunConfig`].
 #[derive(Args, Clone, Debug)]

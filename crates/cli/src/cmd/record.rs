@@ -1,7 +1,7 @@
 //! `skyfollow record`: one episode as an animated GIF (first-person depth
 //! with the detected box, beside a top-down map with trails).
 
-use super::common::TaskArgs;
+use super::common::EpisodeArgs;
 use clap::Args;
 use skyfollow_train::policies::build_policy;
 use skyfollow_train::setup::build_env;
@@ -11,18 +11,9 @@ use std::path::PathBuf;
 /// Options of `skyfollow record`.
 #[derive(Args)]
 pub struct RecordArgs {
-    /// `random`, `servo`, or a trained policy file (`*.safetensors`).
-    #[arg(long)]
-    pub policy: String,
-    /// World, config and backend, as for `eval`.
+    /// The policy, world and episode.
     #[command(flatten)]
-    pub task: TaskArgs,
-    /// Episode seed.
-    #[arg(long, default_value_t = 1000)]
-    pub seed: u64,
-    /// Step limit of the recorded episode (default: the config's `task.max_steps`).
-    #[arg(long)]
-    pub steps: Option<usize>,
+    pub episode: EpisodeArgs,
     /// Output GIF.
     #[arg(long)]
     pub out: PathBuf,
@@ -30,29 +21,23 @@ pub struct RecordArgs {
 
 /// Flies one episode with the policy and writes it as an animated GIF.
 pub fn run(a: RecordArgs) -> anyhow::Result<()> {
-    let mut cfg = a.task.resolve_for_policy(&a.policy)?;
-    if let Some(n) = a.steps {
-        if n == 0 {
-            anyhow::bail!("--steps 0: expected at least 1 step");
-        }
-        cfg.task.max_steps = n;
-    }
-    let backend = a.task.backend(&cfg)?;
+    let cfg = a.episode.resolve()?;
+    let backend = a.episode.task.backend(&cfg)?;
     if backend != skyfollow_train::setup::Backend::Embedded {
         anyhow::bail!("record draws the embedded world's map: use --backend embedded");
     }
-    let world = skyfollow_train::setup::world_source(&cfg)?.world_for(a.seed)?;
+    let world = skyfollow_train::setup::world_source(&cfg)?.world_for(a.episode.seed)?;
     let mut env = build_env(&cfg, &backend)?;
     let camera = skyfollow_sim::Simulator::camera(env.sim());
-    let mut policy = build_policy(&a.policy, &cfg, &env)?;
-    let (records, stats) = record_episode(&mut env, &mut policy, a.seed)?;
+    let mut policy = build_policy(&a.episode.policy, &cfg, &env)?;
+    let (records, stats) = record_episode(&mut env, &mut policy, a.episode.seed)?;
     let style = RecordStyle {
         depth_max: cfg.task.observation.d_max,
         title: format!(
             "{} · {} · seed {}",
             policy.name().rsplit('/').next().unwrap_or(""),
             world.name,
-            a.seed
+            a.episode.seed
         ),
         ..RecordStyle::default()
     };
