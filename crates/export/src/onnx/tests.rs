@@ -4,10 +4,13 @@ use prost::Message;
 use skyfollow_agent::{Agent, AgentConfig};
 use std::collections::HashMap;
 
+/// Not square, and large enough that the trunk ends in 3x4 positions (not
+/// 1x1 as at 42x42), so that the flatten order and a swapped height and
+/// width show in the Q-values.
 const SHAPE: ObsShape = ObsShape {
-    frames: 4,
-    height: 36,
-    width: 40,
+    frames: 3,
+    height: 52,
+    width: 60,
 };
 
 fn table(n: usize) -> Vec<ActionSpec> {
@@ -151,7 +154,7 @@ fn the_graph_is_the_d3qn_node_for_node() {
         (g.input.len(), g.input[0].name.as_deref()),
         (1, Some(INPUT))
     );
-    assert_eq!(dims(&g.input[0]), [batch.clone(), d(4), d(36), d(40)]);
+    assert_eq!(dims(&g.input[0]), [batch.clone(), d(3), d(52), d(60)]);
     assert_eq!(
         (g.output.len(), g.output[0].name.as_deref()),
         (1, Some(OUTPUT))
@@ -229,9 +232,9 @@ fn metadata_carries_the_action_table_the_shape_and_the_files_hash() {
     let shape: serde_json::Value = serde_json::from_str(get(keys::OBSERVATION_SHAPE)).unwrap();
     assert_eq!(
         shape,
-        serde_json::json!({"frames": 4, "height": 36, "width": 40})
+        serde_json::json!({"frames": 3, "height": 52, "width": 60})
     );
-    assert_eq!(get(keys::FRAME_STACK), "4");
+    assert_eq!(get(keys::FRAME_STACK), "3");
     assert_eq!(get(keys::FORMAT), FORMAT);
     assert_eq!(get(keys::SOURCE_FILE), "final.safetensors");
     let hash = get(keys::SOURCE_SHA256);
@@ -388,7 +391,7 @@ fn the_graph_computes_the_policys_own_q_values_from_the_u8_observation() {
         .map(|i| ((i * 7919) % 256) as u8)
         .collect();
     let x = obs.iter().map(|&v| v as f32).collect();
-    let (shape, q) = run_graph(&m, (vec![n, 4, 36, 40], x));
+    let (shape, q) = run_graph(&m, (vec![n, 3, 52, 60], x));
     assert_eq!(shape, [n, 6]);
     for (b, row) in q.chunks(6).enumerate() {
         let want = policy
