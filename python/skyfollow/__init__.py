@@ -9,6 +9,13 @@
 
 The env is the Rust follow task itself (crates/task): same observations,
 reward, termination and episodes per seed as ``skyfollow train``/``eval``.
+``skyfollow.Policy.load(path)`` flies a trained follower (``models/``) on
+them::
+
+    policy = skyfollow.Policy.load("models/hallway.safetensors")
+    env = gymnasium.make("skyfollow/Hallway-v0", overrides=policy.env_overrides())
+    skyfollow.evaluate(policy.act, "skyfollow/Hallway-v0", overrides=policy.env_overrides())
+
 See docs/python.md.
 """
 
@@ -17,9 +24,10 @@ from gymnasium.envs.registration import register, registry
 from skyfollow._skyfollow import next_episode_seed
 from skyfollow.env import SkyfollowEnv
 from skyfollow.evaluate import evaluate
+from skyfollow.policy import Policy
 from skyfollow.vector import SkyfollowVectorEnv
 
-__all__ = ["SkyfollowEnv", "SkyfollowVectorEnv", "evaluate", "next_episode_seed", "ENV_IDS"]
+__all__ = ["SkyfollowEnv", "SkyfollowVectorEnv", "Policy", "evaluate", "next_episode_seed", "ENV_IDS"]
 
 #: The registered ids and the world each one runs (``generated``: the
 #: generated world of each episode's seed, from the config's ``[worlds]``).

@@ -1,3 +1,6 @@
+import os
+import shutil
+
 import numpy as np
 import pytest
 
@@ -28,3 +31,14 @@ def same_info(a, b):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def require_cargo():
+    """cargo's path; the test is skipped without it, unless
+    SKYFOLLOW_REQUIRE_REFERENCE=1 (CI), where a missing cargo fails."""
+    cargo = shutil.which("cargo")
+    if cargo is None:
+        if os.environ.get("SKYFOLLOW_REQUIRE_REFERENCE") == "1":
+            pytest.fail("cargo is not on PATH but SKYFOLLOW_REQUIRE_REFERENCE=1")
+        pytest.skip("cargo is not on PATH: cannot build the Rust reference")
+    return cargo

@@ -7,15 +7,14 @@ SKYFOLLOW_REQUIRE_REFERENCE=1 (CI), where a missing cargo fails."""
 
 import hashlib
 import json
-import os
 import pathlib
-import shutil
 import struct
 import subprocess
 
 import pytest
 
 import skyfollow
+from conftest import require_cargo
 
 CRATE = pathlib.Path(__file__).resolve().parents[1]
 
@@ -25,13 +24,8 @@ def f32_bits(x):
 
 
 def rust_episode(world, seed, steps):
-    cargo = shutil.which("cargo")
-    if cargo is None:
-        if os.environ.get("SKYFOLLOW_REQUIRE_REFERENCE") == "1":
-            pytest.fail("cargo is not on PATH but SKYFOLLOW_REQUIRE_REFERENCE=1")
-        pytest.skip("cargo is not on PATH: cannot build the Rust reference")
     out = subprocess.run(
-        [cargo, "run", "--quiet", "--release", "--manifest-path", str(CRATE / "Cargo.toml"),
+        [require_cargo(), "run", "--quiet", "--release", "--manifest-path", str(CRATE / "Cargo.toml"),
          "--example", "reference", "--", world, str(seed), str(steps)],
         check=True, capture_output=True, text=True,
     ).stdout
