@@ -4,7 +4,7 @@
 //! --print-defaults`) loads as it is: `world`, `[worlds]`, `[sim]`, `[task]`
 //! and `[detector]` configure the env with the same keys, defaults and checks as
 //! `skyfollow train`/`eval`; the trainer's sections (`seed`, `[agent]`,
-//! `[train]`, `[servo]`, `[airsim]`) are accepted in a file and ignored, so
+//! `[train]`, `[servo]`, `[planner]`, `[airsim]`, `[fly]`) are accepted in a file and ignored, so
 //! the file a run was trained with gives the env it was trained on. Python
 //! overrides are merged on top as a TOML tree and the whole is parsed once,
 //! so a bad key is named by serde whether it came from the file or a dict.
@@ -19,7 +19,9 @@ use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConf
 pub type RustEnv = FollowEnv<EmbeddedSim, GroundTruthDetector>;
 
 /// Sections of a run config that configure skyfollow's trainer, not the env.
-pub const TRAINER_KEYS: [&str; 5] = ["seed", "agent", "train", "servo", "airsim"];
+pub const TRAINER_KEYS: [&str; 7] = [
+    "seed", "agent", "train", "servo", "planner", "airsim", "fly",
+];
 
 /// The env-relevant part of a run config. Defaults are the run config's.
 #[derive(Clone, Debug, Deserialize)]
@@ -39,7 +41,9 @@ pub struct EnvConfig {
     agent: Option<toml::Value>,
     train: Option<toml::Value>,
     servo: Option<toml::Value>,
+    planner: Option<toml::Value>,
     airsim: Option<toml::Value>,
+    fly: Option<toml::Value>,
 }
 
 impl Default for EnvConfig {
@@ -54,7 +58,9 @@ impl Default for EnvConfig {
             agent: None,
             train: None,
             servo: None,
+            planner: None,
             airsim: None,
+            fly: None,
         }
     }
 }
@@ -98,7 +104,12 @@ pub fn parse(tree: toml::Table, origin: &str) -> Result<EnvConfig, String> {
     // The message names its key (`sim.KEY`), as `skyfollow train`'s does.
     cfg.sim.validate().map_err(|e| format!("{origin}: {e}"))?;
     cfg.task.validate().map_err(|e| format!("{origin}: {e}"))?;
-    if let Some(kind) = cfg.detector.kind.as_deref().filter(|&k| k != "ground-truth") {
+    if let Some(kind) = cfg
+        .detector
+        .kind
+        .as_deref()
+        .filter(|&k| k != "ground-truth")
+    {
         return Err(format!(
             "{origin}: bad value for `detector.kind`: {kind:?}: the Python env runs the \
              embedded simulator in process, whose only detector is \"ground-truth\""
