@@ -6,13 +6,10 @@
 # models/ are the only weights in git (issue 29).
 # The exceptions, each named with why:
 #   fuzz/corpus/checkpoint/        the checkpoint fuzz target's seed files (a few kB each)
-#   docs/results/hallway-best/     run folders whose weights are still to be
-#                                  removed (60 MB; a session's hand-in is
-#                                  capped, so they go in a later one)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 limit=$((2 * 1024 * 1024))
-allowed='^(models/|fuzz/corpus/checkpoint/|docs/results/hallway-best/)'
+allowed='^(models/|fuzz/corpus/checkpoint/)'
 bad=0
 while IFS= read -r -d '' f; do
     [[ -f "$f" ]] || continue

@@ -6,8 +6,8 @@ use anyhow::Context;
 use skyfollow_agent::ObsShape;
 use skyfollow_sim::Simulator;
 use skyfollow_task::{
-    ActionSpec, Detector, FollowEnv, Observation, PlannerPolicy, Policy, RandomPolicy,
-    ServoPolicy, StepInfo,
+    ActionSpec, Detector, FollowEnv, Observation, PlannerPolicy, Policy, RandomPolicy, ServoPolicy,
+    StepInfo,
 };
 use std::path::Path;
 
