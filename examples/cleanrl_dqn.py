@@ -6,8 +6,8 @@ in PyTorch, so that the two can be compared on one task.
     python examples/cleanrl_dqn.py --env-id skyfollow/Hallway-v0 --total-timesteps 15000
 
 Every hyper-parameter is declared in `Args` with its meaning; the defaults
-follow configs/quickstart.toml (skyfollow's quickstart run) so that
-`skyfollow train --config configs/quickstart.toml` is the matching Rust run.
+follow configs/small.toml (skyfollow's small RL run) so that
+`skyfollow train --config configs/small.toml` is the matching Rust run.
 The env reads the same run config (42x42, 200-step episodes in the hallway).
 """
 
@@ -32,7 +32,7 @@ import skyfollow
 class Args:
     env_id: str = "skyfollow/Hallway-v0"
     """Gymnasium id of the env (skyfollow/Hallway-v0 or skyfollow/Simple-v0)."""
-    config: str = "configs/quickstart.toml"
+    config: str = "configs/small.toml"
     """Run config the env is built from ([sim], [task]; the trainer's sections are ignored)."""
     seed: int = 1
     """Seeds torch, the exploration RNG and the envs (sub-env k: seed + k)."""

@@ -2,7 +2,7 @@
 
     pip install ray
     python examples/ray_compare.py --address 10.77.0.1:6379 --bin /opt/skyfollow \\
-        --config configs/quickstart.toml --explore epsilon,adaptive-epsilon --seeds 3 \\
+        --config configs/small.toml --explore epsilon,adaptive-epsilon --seeds 3 \\
         --out /shared/cmp
 
 The grid is `skyfollow compare`'s: every strategy of `--explore` times seeds

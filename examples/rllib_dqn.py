@@ -6,10 +6,10 @@
                                                                 # (scripts/ray-two-nodes.sh)
 
 Each env runner builds its own `SkyfollowEnv` from the same run config
-(`--config`, default configs/quickstart.toml: the hallway at 42x42, 200-step
+(`--config`, default configs/small.toml: the hallway at 42x42, 200-step
 episodes), so episodes run in the runners' processes, on whichever nodes Ray
 places them; the script prints each runner's node. Hyper-parameters follow
-the quickstart config where RLlib has the same knob, including the update
+the small config where RLlib has the same knob, including the update
 rate: one batch-32 update per `--train-frequency` (4) env-steps, the env-steps
 split over the runners (`rollout_fragment_length` = 4 / runners).
 
@@ -65,7 +65,7 @@ def where_am_i(_runner=None):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", default="configs/quickstart.toml", help="run config the env is built from")
+    p.add_argument("--config", default="configs/small.toml", help="run config the env is built from")
     p.add_argument("--world", default="hallway", help="world (overrides the config's)")
     p.add_argument("--num-env-runners", type=int, default=2, help="RLlib env runners (0: sample in the driver)")
     p.add_argument("--env-steps", type=int, default=15_000, help="env-steps to sample (train.total_steps)")

@@ -3,7 +3,7 @@
     pip install ./python torch stable-baselines3
     python examples/sb3_dqn.py --env-id skyfollow/Hallway-v0 --total-timesteps 15000 --seed 1
 
-The hyper-parameters follow configs/quickstart.toml (skyfollow's quickstart
+The hyper-parameters follow configs/small.toml (skyfollow's small RL
 run) as closely as SB3 allows: SB3's DQN is neither double nor dueling (its
 CnnPolicy is the Nature CNN with one Q head), which skyfollow's D3QN is.
 Prints one JSON line: training wall time, env-steps/s, and the greedy
@@ -26,7 +26,7 @@ import skyfollow
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env-id", default="skyfollow/Hallway-v0")
-    p.add_argument("--config", default="configs/quickstart.toml", help="run config the env is built from")
+    p.add_argument("--config", default="configs/small.toml", help="run config the env is built from")
     p.add_argument("--total-timesteps", type=int, default=15_000, help="train.total_steps")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--eval-episodes", type=int, default=10, help="train.eval_episodes")

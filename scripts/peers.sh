@@ -2,7 +2,7 @@
 # The heavy peers, kept out of CI: installs PyTorch, Stable-Baselines3 (and,
 # with PEERS_RAY=1, Ray RLlib) from PyPI into a venv, then trains on the
 # same budget, 3 seeds each, side by side:
-#   skyfollow train   (the Rust D3QN, configs/quickstart.toml)
+#   skyfollow train   (the Rust D3QN, configs/small.toml)
 #   examples/sb3_dqn.py      (SB3 DQN, CnnPolicy)
 #   examples/cleanrl_dqn.py  (single-file double + dueling DQN in torch)
 # and writes one JSON line per run to $OUT/runs.jsonl (default out/peers).
@@ -10,7 +10,7 @@
 # of seeds 1000000.. for every library.
 #
 # Env: PEERS_VENV (default .venv-peers), SEEDS (default "1 2 3"), STEPS
-# (default 15000, the quickstart's train.total_steps), THREADS (torch
+# (default 15000, small.toml's train.total_steps), THREADS (torch
 # threads, default 2), OUT, SKYFOLLOW_BIN (a built `skyfollow`; default:
 # cargo build --release), PEERS_WHEEL (install this wheel instead of
 # building ./python).
@@ -39,10 +39,10 @@ else
     bin="$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/skyfollow"
 fi
 
-# The quickstart without its periodic evaluations (the Python libraries
+# The small config without its periodic evaluations (the Python libraries
 # evaluate only at the end, outside the timed training).
-cfg="$out/quickstart-noeval.toml"
-sed 's/^eval_every = .*/eval_every = 0/' configs/quickstart.toml > "$cfg"
+cfg="$out/small-noeval.toml"
+sed 's/^eval_every = .*/eval_every = 0/' configs/small.toml > "$cfg"
 
 runs="$out/runs.jsonl"
 : > "$runs"
@@ -55,7 +55,7 @@ for seed in $seeds; do
     "$bin" train --config "$cfg" --seed "$seed" --steps "$steps" \
         --run-dir "$dir" >/dev/null 2>&1
     end=$(date +%s.%N)
-    "$bin" eval --policy "$dir/final.safetensors" --config configs/quickstart.toml \
+    "$bin" eval --policy "$dir/final.safetensors" --config configs/small.toml \
         --episodes 10 --seed 1000000 --json > "$dir/eval.json"
     python3 - "$dir/eval.json" "$seed" "$steps" "$start" "$end" >> "$runs" <<'PY'
 import json, sys

@@ -92,7 +92,7 @@ def test_config_file_and_overrides(tmp_path):
     import pathlib
 
     root = pathlib.Path(__file__).resolve().parents[2]
-    env = gymnasium.make("skyfollow/Hallway-v0", config=root / "configs" / "quickstart.toml")
+    env = gymnasium.make("skyfollow/Hallway-v0", config=root / "configs" / "small.toml")
     assert env.unwrapped.world == "hallway"
     small = gymnasium.make(
         "skyfollow/Hallway-v0",

@@ -4,7 +4,7 @@
 use crate::config::RunConfig;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
-use skyfollow_sim::Simulator;
+use skyfollow_sim::{Simulator, VelocityCommand};
 use skyfollow_task::{
     ActionSpec, Detector, FollowEnv, Observation, PlannerPolicy, Policy, RandomPolicy, ServoPolicy,
     StepInfo,
@@ -114,11 +114,26 @@ pub fn build_policy<S: Simulator, D: Detector>(
     };
     match spec {
         "random" => Ok(Box::new(RandomPolicy::new(env.action_count()))),
-        "servo" => Ok(Box::new(ServoPolicy::new(
-            cfg.servo.clone(),
-            commands(),
-            cfg.task.observation.d_max,
-        ))),
+        "servo" => {
+            let commands: Vec<VelocityCommand> = commands();
+            // Without a climb in place the pass-under servo would quietly
+            // be the plain one, which crashes where it was asked to pass.
+            if cfg.servo.pass_under && !commands.iter().any(|c| c.forward == 0.0 && c.vertical < 0.0)
+            {
+                anyhow::bail!(
+                    "bad value for `servo.pass_under`: true needs an action that climbs in place \
+                     (forward = 0, vertical < 0), and the table's {} actions have none; \
+                     expected the 17-action table (`--config configs/actions-17.toml`) or \
+                     `servo.pass_under = false`",
+                    commands.len()
+                );
+            }
+            Ok(Box::new(ServoPolicy::new(
+                cfg.servo.clone(),
+                commands,
+                cfg.task.observation.d_max,
+            )))
+        }
         "planner" => {
             if !env.sim().has_truth() {
                 anyhow::bail!(

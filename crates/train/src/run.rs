@@ -165,10 +165,16 @@ pub fn start(run_dir: &Path, cfg: RunConfig, opts: TrainOptions) -> anyhow::Resu
     if run_dir.join("config.toml").exists() {
         bail!("{} already holds a run: resume it with `skyfollow train --resume {}` or pick another --run-dir", run_dir.display(), run_dir.display());
     }
+    // The env and the teacher are built before anything is written, so a
+    // config they refuse leaves no half-made run directory behind.
+    let env = build_env(&cfg, &opts.backend)?;
+    if !cfg.train.teacher.is_empty() {
+        crate::policies::build_policy(&cfg.train.teacher, &cfg, &env)
+            .with_context(|| format!("cannot build the teacher {:?}", cfg.train.teacher))?;
+    }
     std::fs::create_dir_all(run_dir.join("checkpoints"))
         .with_context(|| format!("cannot create {}", run_dir.display()))?;
     atomic_write(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-    let env = build_env(&cfg, &opts.backend)?;
     let agent = new_agent(&cfg, &env)?;
     let events = EventWriter::create(run_dir, now_secs() as u64)?;
     let state = TrainerState {
@@ -224,6 +230,38 @@ pub fn resume(run_dir: &Path, opts: TrainOptions) -> anyhow::Result<TrainOutcome
         events: EventWriter::reopen(&run_dir.join(&state.events_file), state.events_len)?,
     };
     Trainer::new(run_dir, cfg, env, agent, state, logs).run(opts, true)
+}
+
+/// Sets the run in `run_dir` to end at `total_steps` instead of its
+/// config's, before a [`resume`]: a run that stopped (or finished) can go
+/// on. Schedules given as a share of the run (epsilon's decay, the
+/// convergence strategy's phase) become shares of the new total from the
+/// resumed step on, so extend a run past its schedules' ends to keep them
+/// as they were. The new total is written to the run's config.toml, so a
+/// later resume keeps it. Fails on a total below the newest checkpoint's
+/// step, which would end the run before where it stands.
+pub fn extend(run_dir: &Path, total_steps: u64) -> anyhow::Result<()> {
+    let path = run_dir.join("config.toml");
+    let mut cfg = RunConfig::load(&path)
+        .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
+    let ckpts = run_dir.join("checkpoints");
+    if let Ok(latest) = std::fs::read_to_string(ckpts.join("latest")) {
+        let trainer = ckpts.join(latest.trim()).join("trainer.json");
+        let bytes = std::fs::read(&trainer)
+            .with_context(|| format!("cannot read {}", trainer.display()))?;
+        let json: serde_json::Value = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{} is not a trainer state", trainer.display()))?;
+        let step = json["step"].as_u64().unwrap_or(0);
+        if total_steps < step {
+            bail!(
+                "bad value for --steps: {total_steps} is below the step the run stands at ({step}); \
+                 expected at least {step}"
+            );
+        }
+    }
+    cfg.train.total_steps = total_steps;
+    cfg.validate()?;
+    atomic_write(&path, cfg.to_toml().as_bytes())
 }
 
 fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
@@ -291,7 +329,7 @@ impl Trainer {
         let total = self.cfg.train.total_steps;
         let stop_at = opts.stop_at.unwrap_or(total).min(total);
         let mut eval_env = build_eval_env(&self.cfg, &opts.backend)?;
-        let bar = progress_bar(opts.progress, total, self.state.step);
+        let mut bar = Progress::new(opts.progress, total, self.state.step);
         let mut recent: VecDeque<f64> =
             crate::metrics::read_metrics(&self.run_dir.join("metrics.csv"))
                 .map(|rows| {
@@ -440,14 +478,12 @@ impl Trainer {
                 self.checkpoint()?;
             }
             if step.is_multiple_of(25) || step == stop_at {
-                bar.set_position(step);
-                if !recent.is_empty() {
-                    let m = recent.iter().take(10).sum::<f64>() / recent.len().min(10) as f64;
-                    bar.set_message(format!("ep {} | return(10) {m:.2}", self.state.episode));
-                }
+                let m = (!recent.is_empty())
+                    .then(|| recent.iter().take(10).sum::<f64>() / recent.len().min(10) as f64);
+                bar.update(step, self.state.episode, m);
             }
         }
-        bar.finish_and_clear();
+        bar.bar.finish_and_clear();
         if !self
             .state
             .step
@@ -645,17 +681,73 @@ impl Policy for Greedy<'_> {
     }
 }
 
-fn progress_bar(show: bool, total: u64, pos: u64) -> ProgressBar {
-    if !show {
-        return ProgressBar::hidden();
+/// The run's progress on stderr: a bar on a terminal; in a log file (stderr
+/// not a terminal, where indicatif draws nothing) a line a minute and the
+/// evaluations' lines, so a background run shows where it is.
+struct Progress {
+    bar: ProgressBar,
+    /// Lines go to a log instead of the bar.
+    plain: bool,
+    total: u64,
+    started: Instant,
+    start_step: u64,
+    last_line: Instant,
+}
+
+impl Progress {
+    fn new(show: bool, total: u64, pos: u64) -> Self {
+        let bar = if show {
+            let bar = ProgressBar::new(total);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} steps | {per_sec} | ETA {eta} | {msg}",
+                )
+                .expect("valid template"),
+            );
+            bar.set_position(pos);
+            bar
+        } else {
+            ProgressBar::hidden()
+        };
+        Self {
+            plain: show && bar.is_hidden(),
+            bar,
+            total,
+            started: Instant::now(),
+            start_step: pos,
+            last_line: Instant::now(),
+        }
     }
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps | {per_sec} | ETA {eta} | {msg}")
-            .expect("valid template"),
-    );
-    bar.set_position(pos);
-    bar
+
+    /// A line above the bar (or in the log).
+    fn println(&self, line: impl AsRef<str>) {
+        if self.plain {
+            eprintln!("{}", line.as_ref());
+        } else {
+            self.bar.println(line);
+        }
+    }
+
+    /// The bar's position and message; in a log, a line each minute.
+    fn update(&mut self, step: u64, episode: u64, mean_return: Option<f64>) {
+        let ret = mean_return.map_or(String::new(), |m| format!(" | return(10) {m:.2}"));
+        if !self.plain {
+            self.bar.set_position(step);
+            self.bar.set_message(format!("ep {episode}{ret}"));
+            return;
+        }
+        if self.last_line.elapsed().as_secs() < 60 && step < self.total {
+            return;
+        }
+        self.last_line = Instant::now();
+        let rate = (step - self.start_step) as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
+        let eta = (self.total.saturating_sub(step)) as f64 / rate.max(1e-9);
+        eprintln!(
+            "step {step}/{} | {rate:.0} steps/s | ETA {:.0} min | ep {episode}{ret}",
+            self.total,
+            eta / 60.0
+        );
+    }
 }
 
 /// Records the teacher's label of the step just observed: its costs of every

@@ -186,3 +186,52 @@ fn resume_without_a_saved_replay_finishes() {
         "no updates after the resume"
     );
 }
+
+/// `extend` lets a finished run go on to a larger total, and refuses one
+/// below where the run stands, naming the value.
+#[test]
+fn an_extended_run_goes_on_to_its_new_total() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let a = start(&run, small_config(), TrainOptions::default()).unwrap();
+    assert!(a.finished);
+    assert_eq!(a.steps, 240);
+    let err = skyfollow_train::extend(&run, 100).unwrap_err().to_string();
+    assert!(
+        err.contains("--steps") && err.contains("100") && err.contains("240"),
+        "{err}"
+    );
+    skyfollow_train::extend(&run, 360).unwrap();
+    let b = resume(&run, TrainOptions::default()).unwrap();
+    assert!(b.finished);
+    assert_eq!(b.steps, 360);
+    let cfg = RunConfig::load(&run.join("config.toml")).unwrap();
+    assert_eq!(cfg.train.total_steps, 360);
+    let rows = skyfollow_train::metrics::read_metrics(&run.join("metrics.csv")).unwrap();
+    // Episodes went on being logged past the old end (the one in flight at
+    // 360 is not a row).
+    let last = rows.last().unwrap().step;
+    assert!(
+        last > 240 && last <= 360,
+        "last logged episode ended at {last}"
+    );
+}
+
+/// A pass-under servo teacher without a climb-in-place action is refused
+/// before the run directory is made (it would quietly be the plain servo).
+#[test]
+fn a_pass_under_teacher_without_climbing_in_place_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut cfg = servo_taught(1.0, 0.5);
+    cfg.servo.pass_under = true;
+    let err = format!(
+        "{:#}",
+        start(&run, cfg, TrainOptions::default()).unwrap_err()
+    );
+    assert!(
+        err.contains("servo.pass_under") && err.contains("actions-17"),
+        "{err}"
+    );
+    assert!(!run.exists());
+}

@@ -21,7 +21,8 @@ pub struct TrainArgs {
     /// Exploration strategy: epsilon, adaptive-epsilon or convergence; overrides the config.
     #[arg(long)]
     pub explore: Option<String>,
-    /// Total environment steps; overrides `train.total_steps`.
+    /// Total environment steps; overrides `train.total_steps`. With
+    /// `--resume`, the run goes on to this many steps (written to its config.toml).
     #[arg(long)]
     pub steps: Option<u64>,
     /// Run seed; overrides `seed`.
@@ -31,21 +32,22 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "world", "world_seeds", "explore", "steps", "seed", "run_dir"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "world", "world_seeds", "explore", "seed", "run_dir"])]
     pub resume: Option<PathBuf>,
     /// Stop with a checkpoint at this step (resume later with --resume).
     #[arg(long, hide = true)]
     pub stop_at: Option<u64>,
 }
 
-/// Trains (or resumes) with a Ctrl-C handler that checkpoints; a finished
-/// run's final evaluation is printed beside `servo` and `random` on the same
-/// episodes.
+/// Trains (or resumes) with a handler of Ctrl-C, SIGTERM and SIGHUP that
+/// stops at the next step with a checkpoint; a finished
+/// run's final evaluation is printed beside its teacher (if it has one), the
+/// plain `servo` and `random` on the same episodes.
 pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let interrupt = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupt.clone();
-        // A second Ctrl-C kills the process as usual.
+        // A second signal kills the process as usual.
         let _ = ctrlc::set_handler(move || {
             if flag.swap(true, Ordering::Relaxed) {
                 std::process::exit(130);
@@ -60,6 +62,9 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     };
     let outcome = match &a.resume {
         Some(dir) => {
+            if let Some(s) = a.steps {
+                skyfollow_train::extend(dir, s)?;
+            }
             let cfg = skyfollow_train::RunConfig::load(&dir.join("config.toml"))?;
             resume(dir, opts(a.task.backend(&cfg)?))?
         }
@@ -109,17 +114,34 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
                 cfg.train.eval_episodes,
                 cfg.train.eval_seed
             );
+            // The baselines: the run's teacher (as configured: a DAgger
+            // run's student is measured against what taught it), the plain
+            // servo and random.
+            let mut plain = cfg.clone();
+            plain.servo.pass_under = false;
+            let mut baselines = Vec::new();
+            if !cfg.train.teacher.is_empty() {
+                baselines.push((format!("teacher ({})", cfg.train.teacher), &cfg));
+            }
+            baselines.push(("servo".to_string(), &plain));
+            baselines.push(("random".to_string(), &plain));
             let mut rows = vec![s.clone()];
-            for name in ["servo", "random"] {
-                let mut env = build_eval_env(&cfg, &backend)?;
-                let mut p = build_policy(name, &cfg, &env)?;
-                rows.push(evaluate(
+            for (label, c) in baselines {
+                let name = match label.strip_prefix("teacher") {
+                    Some(_) => c.train.teacher.as_str(),
+                    None => label.as_str(),
+                };
+                let mut env = build_eval_env(c, &backend)?;
+                let mut p = build_policy(name, c, &env)?;
+                let mut row = evaluate(
                     &mut env,
                     &mut p,
-                    cfg.train.eval_episodes,
-                    cfg.train.eval_seed,
+                    c.train.eval_episodes,
+                    c.train.eval_seed,
                     |_| {},
-                )?);
+                )?;
+                row.policy = label;
+                rows.push(row);
             }
             println!("{}", comparison_table(&cfg.world, &rows));
         }
