@@ -7,7 +7,7 @@ use crate::learner::{Learner, LearnerKind, Net, UpdateStats};
 use crate::qnet::{param_shapes, ObsShape, PARAM_NAMES};
 use crate::replay::{u8_to_unit, Batch, ReplayBuffer};
 use crate::{AgentConfig, AgentError, TargetUpdate};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -32,6 +32,8 @@ pub struct Agent {
     /// Extra metadata every policy file of this agent carries (the trainer
     /// records the action table, so a policy runs without its config).
     extra_meta: Vec<(String, String)>,
+    /// Each action's mirror twin, for `mirror_probability`.
+    twin: Option<Vec<u32>>,
 }
 
 /// Serialisable ChaCha8 position.
@@ -111,7 +113,28 @@ impl Agent {
             sample_rng: stream(seed, 2),
             batch: Batch::default(),
             extra_meta: Vec::new(),
+            twin: None,
         })
+    }
+
+    /// The mirror twin of every action (`twin[a]`: the action with the same
+    /// forward and vertical speed and the opposite yaw rate), which
+    /// `mirror_probability` needs. Fails unless it is a permutation that is
+    /// its own inverse over this agent's actions.
+    pub fn set_action_mirror(&mut self, twin: Vec<u32>) -> Result<(), AgentError> {
+        let ok = twin.len() == self.n_actions
+            && twin
+                .iter()
+                .enumerate()
+                .all(|(a, &t)| (t as usize) < self.n_actions && twin[t as usize] as usize == a);
+        if !ok {
+            return Err(AgentError::Config(format!(
+                "mirror twins {twin:?}: expected a permutation of the {} actions that is its own inverse",
+                self.n_actions
+            )));
+        }
+        self.twin = Some(twin);
+        Ok(())
     }
 
     pub fn config(&self) -> &AgentConfig {
@@ -262,6 +285,18 @@ impl Agent {
         if step.is_multiple_of(self.cfg.train_frequency) {
             self.replay
                 .sample_into(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch)?;
+            if self.cfg.mirror_probability > 0.0 {
+                let twin = self.twin.as_ref().ok_or_else(|| {
+                    AgentError::Config(
+                        "mirror_probability > 0 needs the actions' mirror twins (Agent::set_action_mirror)".into(),
+                    )
+                })?;
+                let p = self.cfg.mirror_probability;
+                let rows: Vec<usize> = (0..self.batch.len())
+                    .filter(|_| self.sample_rng.gen_bool(p))
+                    .collect();
+                self.batch.mirror(&rows, twin, self.shape.width);
+            }
             let s = self.learner.update(&self.batch)?;
             self.exploration.observe_td_errors(&s.td_errors);
             stats = Some(s);

@@ -71,6 +71,14 @@ pub struct TrainBenchReport {
     /// Replay sampling of one batch including the u8 to f32 conversion.
     pub ms_per_sample: f64,
     pub replay_bytes_per_transition: usize,
+    /// FLOP of one update ([`crate::roofline::update_flops`]).
+    pub flop_per_update: u64,
+    /// `flop_per_update * updates_per_sec`, in GFLOP/s.
+    pub gflops: f64,
+    /// The peak of the path the learner ran, on `threads` cores.
+    pub peak: crate::roofline::Peak,
+    /// `gflops / peak.gflops`.
+    pub peak_share: f64,
 }
 
 /// Runs the benchmark on synthetic frames.
@@ -151,6 +159,10 @@ fn run(opts: &TrainBenchOptions, threads: usize) -> Result<TrainBenchReport, Age
         })
         .collect::<Result<_, _>>()?;
     lat.sort_by(f64::total_cmp);
+    let updates_per_sec = opts.steps as f64 / secs;
+    let flop_per_update = crate::roofline::update_flops(shape, opts.n_actions, opts.batch);
+    let gflops = flop_per_update as f64 * updates_per_sec / 1e9;
+    let peak = crate::roofline::peak(agent.learner().backend_name(), threads);
     Ok(TrainBenchReport {
         framework: if agent.learner_kind() == LearnerKind::Fused {
             "skyfollow-fused"
@@ -165,10 +177,14 @@ fn run(opts: &TrainBenchOptions, threads: usize) -> Result<TrainBenchReport, Age
         n_actions: opts.n_actions,
         threads,
         steps: opts.steps,
-        updates_per_sec: opts.steps as f64 / secs,
+        updates_per_sec,
         ms_per_update: secs * 1e3 / opts.steps as f64,
         act_latency_us: lat[lat.len() / 2],
         ms_per_sample,
         replay_bytes_per_transition: agent.replay().bytes_per_transition(),
+        flop_per_update,
+        gflops,
+        peak_share: gflops / peak.gflops,
+        peak,
     })
 }

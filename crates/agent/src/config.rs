@@ -59,6 +59,15 @@ pub struct AgentConfig {
     /// margin, as Learning by Cheating labels every branch). In the
     /// teacher's cost units; `0` (default) keeps DQfD's constant margin.
     pub imitation_cost_scale: f64,
+    /// Left-right mirror augmentation: each sampled transition is, with
+    /// this probability, learned as its mirror image (every frame of s and
+    /// s' flipped left-right, its action and labels swapped with their
+    /// mirror twins: the same forward and vertical speed, the opposite yaw
+    /// rate). Twice the situations from the same flights, and a follower
+    /// with no left or right habit of the worlds it was taught in. Needs an
+    /// action table where every action has its twin ([`crate::Agent::set_action_mirror`]).
+    /// `0` (default) is off.
+    pub mirror_probability: f64,
     /// Exploration strategy and its parameters. Default: linear epsilon decay.
     pub exploration: ExplorationConfig,
     /// Save the replay buffer with each checkpoint, so that resume is exact
@@ -98,6 +107,7 @@ impl Default for AgentConfig {
             imitation_weight: 0.0,
             imitation_margin: 0.8,
             imitation_cost_scale: 0.0,
+            mirror_probability: 0.0,
             exploration: ExplorationConfig::default(),
             save_replay: false,
             learner: LearnerChoice::Auto,
@@ -301,6 +311,13 @@ impl AgentConfig {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(n, v.to_string(), "0 (off) or a positive number");
             }
+        }
+        if !(0.0..=1.0).contains(&self.mirror_probability) {
+            return bad(
+                "mirror_probability",
+                self.mirror_probability.to_string(),
+                "a probability in [0, 1]",
+            );
         }
         if !(self.huber_delta > 0.0) {
             return bad(

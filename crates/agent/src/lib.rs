@@ -15,6 +15,7 @@ pub mod io;
 pub mod learner;
 pub mod qnet;
 pub mod replay;
+pub mod roofline;
 pub mod simd;
 
 pub use agent::{Agent, Policy, PolicyTensors};

@@ -50,6 +50,35 @@ impl Batch {
     pub fn is_empty(&self) -> bool {
         self.actions.is_empty()
     }
+
+    /// Replaces the samples `rows` by their mirror images: every frame of
+    /// s and s' flipped left-right (rows of `width` pixels), the action,
+    /// the label and the dense margins moved to the mirror twins `twin`
+    /// (`twin[a]` is the action that mirrors `a`).
+    pub fn mirror(&mut self, rows: &[usize], twin: &[u32], width: usize) {
+        let n = self.len().max(1);
+        let obs_len = self.obs.len() / n;
+        let a = twin.len();
+        let mut row = vec![0.0f32; a];
+        for &i in rows {
+            for buf in [&mut self.obs, &mut self.next_obs] {
+                for line in buf[i * obs_len..(i + 1) * obs_len].chunks_exact_mut(width) {
+                    line.reverse();
+                }
+            }
+            self.actions[i] = twin[self.actions[i] as usize];
+            if self.labels[i] != NO_LABEL {
+                self.labels[i] = twin[self.labels[i] as usize];
+            }
+            if self.margins.len() == n * a {
+                let m = &mut self.margins[i * a..(i + 1) * a];
+                for (k, &v) in m.iter().enumerate() {
+                    row[twin[k] as usize] = v;
+                }
+                m.copy_from_slice(&row);
+            }
+        }
+    }
 }
 
 /// Ring buffer of u8 frames with per-slot transition data.

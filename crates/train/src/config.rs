@@ -182,6 +182,16 @@ pub struct TrainConfig {
     /// agent's own steps in the teacher's window, labelled with what the
     /// teacher would have done there, as DAgger does).
     pub teacher_labels: String,
+    /// The teacher steps in where the agent is about to do much worse than
+    /// it would (an intervention, as HG-DAgger's expert takes the controls):
+    /// on an agent-flown step whose action the teacher scores more than this
+    /// above its own best (`Policy::action_costs`: the planner), the
+    /// teacher's action is flown instead. The episode then goes on past the
+    /// agent's mistake, into the states after it (a turn-back survived),
+    /// which a crash would have ended unlabelled. In the teacher's cost
+    /// units (the planner's collision costs about 1000, its usual gaps
+    /// between actions under 1); `0` (default) is off.
+    pub takeover_cost: f64,
 }
 
 impl Default for TrainConfig {
@@ -198,6 +208,7 @@ impl Default for TrainConfig {
             teacher_fraction: 0.3,
             teacher_probability: 0.5,
             teacher_labels: "flown".into(),
+            takeover_cost: 0.0,
         }
     }
 }
@@ -350,6 +361,12 @@ impl RunConfig {
             if !(0.0..=1.0).contains(&v) {
                 bail!("bad value for `train.{k}`: {v}: expected a fraction from 0 to 1");
             }
+        }
+        if !(t.takeover_cost >= 0.0 && t.takeover_cost.is_finite()) {
+            bail!(
+                "bad value for `train.takeover_cost`: {}: expected 0 (off) or a positive number",
+                t.takeover_cost
+            );
         }
         self.airsim.validate().map_err(anyhow::Error::msg)?;
         self.fly.validate().map_err(anyhow::Error::msg)?;

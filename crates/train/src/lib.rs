@@ -17,4 +17,4 @@ pub mod setup;
 pub mod tensorboard;
 
 pub use config::RunConfig;
-pub use run::{extend, resume, start, TrainOptions, TrainOutcome};
+pub use run::{extend, mirror_twins, resume, start, TrainOptions, TrainOutcome};

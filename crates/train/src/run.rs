@@ -286,7 +286,39 @@ fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
         crate::policies::ACTIONS_KEY,
         serde_json::to_string(&cfg.task.actions)?,
     );
+    if cfg.agent.mirror_probability > 0.0 {
+        agent.set_action_mirror(mirror_twins(&cfg.task.actions)?)?;
+    }
     Ok(agent)
+}
+
+/// Each action's mirror twin: the action with the same forward and vertical
+/// speed and the opposite yaw rate (itself when it does not turn).
+pub fn mirror_twins(actions: &[skyfollow_task::ActionSpec]) -> anyhow::Result<Vec<u32>> {
+    actions
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            actions
+                .iter()
+                .position(|b| {
+                    b.forward == a.forward
+                        && b.vertical == a.vertical
+                        && b.yaw_rate_deg == -a.yaw_rate_deg
+                })
+                .map(|j| j as u32)
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "bad value for `agent.mirror_probability`: above 0 it needs every action's mirror twin, \
+                         and action {i} (forward {}, vertical {}, yaw rate {} deg/s) has none in `task.actions`; \
+                         expected a table symmetric in yaw rate, or mirror_probability = 0",
+                        a.forward,
+                        a.vertical,
+                        a.yaw_rate_deg
+                    )
+                })
+        })
+        .collect()
 }
 
 struct Logs {
@@ -408,7 +440,10 @@ impl Trainer {
             };
             let action = match label {
                 Some(a) if by_teacher => a,
-                _ => self.agent.act(&obs.data, self.state.step)?.0,
+                _ => {
+                    let a = self.agent.act(&obs.data, self.state.step)?.0;
+                    takeover(teacher.as_deref(), label, a, self.cfg.train.takeover_cost)
+                }
             };
             let s = self.env.step(action)?;
             self.state.step += 1;
@@ -750,6 +785,24 @@ impl Progress {
     }
 }
 
+/// The action flown on an agent's step: the teacher's `label` where it
+/// scores the agent's `action` more than `threshold` above its own best
+/// (`train.takeover_cost`; 0 is off), else the agent's.
+fn takeover(
+    teacher: Option<&dyn Policy>,
+    label: Option<usize>,
+    action: usize,
+    threshold: f64,
+) -> usize {
+    let (Some(t), Some(l)) = (teacher, label) else {
+        return action;
+    };
+    match t.action_costs() {
+        Some(c) if threshold > 0.0 && ((c[action] - c[l]) as f64) > threshold => l,
+        _ => action,
+    }
+}
+
 /// Records the teacher's label of the step just observed: its costs of every
 /// action when it scores them (the planner's dense labels), else its action.
 fn observe_label(agent: &mut Agent, teacher: &dyn Policy, label: usize) -> anyhow::Result<()> {
@@ -779,6 +832,33 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A teacher that scores the actions with fixed costs.
+    struct Scored(Vec<f32>);
+    impl Policy for Scored {
+        fn name(&self) -> String {
+            "scored".into()
+        }
+        fn act(&mut self, _: &Observation, _: &StepInfo) -> usize {
+            0
+        }
+        fn action_costs(&self) -> Option<&[f32]> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn the_teacher_takes_over_only_past_the_threshold() {
+        let t = Scored(vec![0.0, 0.5, 1000.0]);
+        let t = Some(&t as &dyn Policy);
+        // A small gap stays the agent's; a collision is the teacher's.
+        assert_eq!(takeover(t, Some(0), 1, 10.0), 1);
+        assert_eq!(takeover(t, Some(0), 2, 10.0), 0);
+        // Off, or without a label or a scoring teacher: the agent's.
+        assert_eq!(takeover(t, Some(0), 2, 0.0), 2);
+        assert_eq!(takeover(t, None, 2, 10.0), 2);
+        assert_eq!(takeover(None, Some(0), 2, 10.0), 2);
+    }
 
     /// `trainer.json` of a run 5 steps into its first episode, with the
     /// given `events_file`, log lengths and actions.

@@ -235,3 +235,41 @@ fn a_pass_under_teacher_without_climbing_in_place_is_refused() {
     );
     assert!(!run.exists());
 }
+
+/// Mirror augmentation draws from the agent's saved sampling stream, so a
+/// run with it resumes exactly too.
+#[test]
+fn mirrored_learning_resumes_exactly() {
+    let mut cfg = servo_taught(0.8, 0.3);
+    cfg.train.teacher_labels = "every-step".into();
+    cfg.agent.imitation_weight = 1.0;
+    cfg.agent.mirror_probability = 0.5;
+    check_exact(cfg, "mirror");
+}
+
+/// Both shipped tables are symmetric in yaw rate; a turn without its twin
+/// is refused with the action named.
+#[test]
+fn mirror_twins_pair_the_turns() {
+    use skyfollow_task::ActionSpec;
+    for table in [ActionSpec::article_table(), ActionSpec::backward_table()] {
+        let twin = skyfollow_train::mirror_twins(&table).unwrap();
+        for (a, &t) in twin.iter().enumerate() {
+            assert_eq!(twin[t as usize] as usize, a);
+            assert_eq!(table[t as usize].yaw_rate_deg, -table[a].yaw_rate_deg);
+        }
+    }
+    let mut table = ActionSpec::article_table();
+    table.push(ActionSpec {
+        forward: 1.5,
+        vertical: 0.0,
+        yaw_rate_deg: 10.0,
+    });
+    let err = skyfollow_train::mirror_twins(&table)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("mirror_probability") && err.contains("action 8"),
+        "{err}"
+    );
+}

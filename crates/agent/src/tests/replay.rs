@@ -281,3 +281,42 @@ fn dense_margins_follow_their_transition_through_save_and_wrap() {
     let d = buf.sample(64, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
     assert!(d.margins.iter().all(|v| v.is_nan()));
 }
+
+/// A mirrored sample has its frames' rows reversed and its action, label
+/// and margins on the twins; the other samples stay; twice is the identity.
+#[test]
+fn mirroring_flips_the_frames_and_swaps_the_twins() {
+    use crate::replay::Batch;
+    // Two samples of one 2-frame 2x3 observation each; 3 actions, 0 <-> 2.
+    let obs: Vec<f32> = (0..24).map(|v| v as f32).collect();
+    let mut b = Batch {
+        obs: obs.clone(),
+        next_obs: obs.iter().map(|v| v + 100.0).collect(),
+        actions: vec![0, 1],
+        rewards: vec![0.0; 2],
+        terminated: vec![0.0; 2],
+        truncated: vec![0.0; 2],
+        labels: vec![2, NO_LABEL],
+        margins: vec![0.0, 0.5, 0.8, f32::NAN, f32::NAN, f32::NAN],
+    };
+    let twin = [2, 1, 0];
+    let orig = b.clone();
+    b.mirror(&[0], &twin, 3);
+    assert_eq!(&b.obs[..6], &[2.0, 1.0, 0.0, 5.0, 4.0, 3.0]);
+    assert_eq!(
+        &b.next_obs[6..12],
+        &[108.0, 107.0, 106.0, 111.0, 110.0, 109.0]
+    );
+    assert_eq!(&b.obs[12..], &orig.obs[12..], "sample 1 is not mirrored");
+    assert_eq!(b.actions, vec![2, 1]);
+    assert_eq!(b.labels, vec![0, NO_LABEL]);
+    assert_eq!(&b.margins[..3], &[0.8, 0.5, 0.0]);
+    b.mirror(&[0], &twin, 3);
+    assert_eq!(b.obs, orig.obs);
+    assert_eq!(b.next_obs, orig.next_obs);
+    assert_eq!(
+        (b.actions.clone(), b.labels.clone()),
+        (orig.actions, orig.labels)
+    );
+    assert_eq!(&b.margins[..3], &orig.margins[..3]);
+}

@@ -67,6 +67,18 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             "{} ({} learner, {} threads): {:.1} updates/s ({:.1} ms/update), act {:.0} us, replay {} B/transition",
             r.framework, r.conv, r.threads, r.updates_per_sec, r.ms_per_update, r.act_latency_us, r.replay_bytes_per_transition
         );
+        println!(
+            "roofline: {:.2} GFLOP/update, {:.1} GFLOP/s = {:.0}% of the {} peak ({:.0} GFLOP/s: {} FLOP/cycle x {:.2} GHz ({}) x {} cores)",
+            r.flop_per_update as f64 / 1e9,
+            r.gflops,
+            100.0 * r.peak_share,
+            r.peak.path,
+            r.peak.gflops,
+            r.peak.flop_per_cycle,
+            r.peak.clock_ghz,
+            r.peak.clock_source,
+            r.threads
+        );
     }
     Ok(())
 }
