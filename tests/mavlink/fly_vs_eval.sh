@@ -5,18 +5,23 @@
 # differ by more than 0.05 (the goal of docs/flying.md).
 #
 # Usage: fly_vs_eval.sh [EPISODES] [WORLD] [POLICY] [SEED]
-#   defaults: 3 simple models/simple.safetensors 1000; SKYFOLLOW=binary;
+#   defaults: 20 simple models/simple.safetensors 1000; SKYFOLLOW=binary
+#   (unset: builds the dev-profile binary, as tests/mavlink/run.sh does);
 #   FLY_SET="key=value ..." sets `[fly]` keys for fly only (e.g. the
 #   lost-person failsafe off: fly.lost_hold_after_s=1e6 fly.lost_timeout_s=1e6).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
-episodes="${1:-3}"
+episodes="${1:-20}"
 world="${2:-simple}"
 policy="${3:-models/simple.safetensors}"
 seed="${4:-1000}"
-bin="${SKYFOLLOW:?set SKYFOLLOW to the skyfollow binary}"
 cd "$root"
+bin="${SKYFOLLOW:-}"
+if [ -z "$bin" ]; then
+    source "$root/tests/lib/venv.sh"
+    bin="$(skyfollow_debug_bin)"
+fi
 
 # The served camera renders at the policy's observation size, as eval does.
 size="$(python3 -c '

@@ -67,8 +67,11 @@ def main():
         def altitude():
             return -telemetry.position_velocity_ned().position.down_m
 
-        check(wait_for("altitude", lambda: abs(altitude() - 1.5) < 0.2, 3.0),
-              "telemetry: altitude %.2f m (MIS_TAKEOFF_ALT = the start altitude, 1.5 m)"
+        # MIS_TAKEOFF_ALT is above the start point, where the drone's centre
+        # rests 0.25 m (its radius) above the floor: 1.25 m puts it at the
+        # start altitude of eval, 1.5 m.
+        check(wait_for("altitude", lambda: abs(altitude() - 1.25) < 0.1, 3.0),
+              "telemetry: altitude %.2f m (MIS_TAKEOFF_ALT 1.25 m: the start altitude 1.5 m less the 0.25 m the drone rests at)"
               % altitude())
 
         # PX4 enables offboard after more than a second of setpoints.

@@ -12,17 +12,12 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 venv="${MAVLINK_VENV:-$here/.venv}"
+source "$root/tests/lib/venv.sh"
 
-if ! "$venv/bin/python" -c "import pymavlink, mavsdk" 2>/dev/null; then
-    echo "creating $venv (pymavlink, mavsdk)" >&2
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install -q "pymavlink==2.4.50" "mavsdk==4.1.0"
-fi
+ensure_venv "$venv" "pymavlink mavsdk" "pymavlink, mavsdk" "pymavlink==2.4.50" "mavsdk==4.1.0"
 
 cd "$root"
-cargo build -q -p skyfollow --bin skyfollow
-target_dir="$(cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')"
-bin="$target_dir/debug/skyfollow"
+bin="$(skyfollow_debug_bin "$venv/bin/python")"
 
 timeout 600 "$venv/bin/python" "$here/pymavlink_check.py" --skyfollow "$bin"
 timeout 300 "$venv/bin/python" "$here/mavsdk_check.py" --skyfollow "$bin"

@@ -515,6 +515,15 @@ impl<C: Camera> MavlinkFlight<C> {
                 }
                 self.waited(0.05)?;
             }
+            // Follow from a hover, as `eval` does: the climb's last
+            // centimetres and its vertical speed settle first (a flight
+            // that began climbing at 0.1 m/s flew 2 cm above eval's).
+            while self.link.telemetry().velocity[2].abs() > SETTLED_M_S {
+                if self.clock.now() >= deadline {
+                    return Err(Fault::Takeoff(self.cfg.takeoff_timeout_s));
+                }
+                self.waited(0.05)?;
+            }
             self.note(format!(
                 "took off to {:.2} m",
                 self.link.telemetry().altitude()
@@ -561,6 +570,10 @@ impl<C: Camera> MavlinkFlight<C> {
         f
     }
 }
+
+/// The vertical speed (m/s) under which a takeoff counts as settled: the
+/// following starts from a hover.
+const SETTLED_M_S: f32 = 0.01;
 
 /// The modes `fly` asks for.
 #[derive(Clone, Copy)]

@@ -4,7 +4,7 @@
 
 use crate::wire::{msg, Conn, Sender};
 use mavlink::dialects::common::MavMessage;
-use mavlink::MavConnection;
+use mavlink::{MavConnection, MavHeader};
 use msg::{MavCmd, MavLandedState, MavModeFlag, MavResult};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -105,50 +105,61 @@ pub struct Link {
     telemetry: Arc<Mutex<Telemetry>>,
     stop: Arc<AtomicBool>,
     target: (u8, u8),
-    /// Counts the times the reader found the socket empty.
-    drained: Arc<AtomicU64>,
+    /// Lock-step: no reader thread; [`Link::sync`] reads the socket in the
+    /// caller's thread and stamps what it read with the clock's time.
+    inline: Option<(Conn, FlightClock)>,
 }
 
 impl Link {
     /// Starts reading `conn`: messages of system `target.0` update the
-    /// telemetry (heartbeats only from component `target.1`).
+    /// telemetry (heartbeats only from component `target.1`). On a real
+    /// clock a reader thread reads as packets arrive; on a lock-step clock
+    /// nothing reads until [`Link::sync`].
     pub fn start(conn: Conn, me: (u8, u8), target: (u8, u8), clock: FlightClock) -> Self {
         let telemetry = Arc::new(Mutex::new(Telemetry::default()));
         let stop = Arc::new(AtomicBool::new(false));
-        let drained = Arc::new(AtomicU64::new(0));
-        {
-            let (conn, telemetry, stop, drained) = (
-                conn.clone(),
-                telemetry.clone(),
-                stop.clone(),
-                drained.clone(),
-            );
-            std::thread::spawn(move || {
-                read_loop(&conn, &telemetry, &stop, target, &clock, &drained)
-            });
-        }
+        let inline = if clock.is_lockstep() {
+            Some((conn.clone(), clock))
+        } else {
+            let (conn, telemetry, stop) = (conn.clone(), telemetry.clone(), stop.clone());
+            std::thread::spawn(move || read_loop(&conn, &telemetry, &stop, target, &clock));
+            None
+        };
         Self {
             sender: Sender::new(conn, me.0, me.1),
             telemetry,
             stop,
             target,
-            drained,
+            inline,
         }
     }
 
-    /// Waits until the reader has read everything that arrived before the
-    /// call (it found the socket empty since). Lock-step calls it after each
-    /// step of the world: the vehicle's packets of that step are in the
-    /// socket by then (loopback delivers at send), so telemetry and ACKs
-    /// keep up with simulated time however slowly this thread is scheduled.
-    /// Gives up after 2 s of wall time (a stalled reader is not a hang).
+    /// Lock-step: reads everything in the socket now, in this thread, each
+    /// message stamped with the clock's time (a real clock's reader thread
+    /// needs nothing). Lock-step calls it after each step of the world: the
+    /// vehicle's packets of that step are in the socket by then (loopback
+    /// delivers at send, before the server answers `simContinueForTime`), so
+    /// what `fly` knows after a step, and when it learnt it, does not depend
+    /// on how the threads are scheduled. (A reader thread here made runs
+    /// differ: a heartbeat read during the step was stamped with the step's
+    /// start or its end depending on the scheduler, which moved a flight's
+    /// arming by a whole heartbeat period, docs/flying.md.)
     pub fn sync(&self) {
-        let seen = self.drained.load(Ordering::SeqCst);
-        let start = Instant::now();
-        while self.drained.load(Ordering::SeqCst) <= seen
-            && start.elapsed() < std::time::Duration::from_secs(2)
-        {
-            std::thread::sleep(std::time::Duration::from_micros(100));
+        let Some((conn, clock)) = &self.inline else {
+            return;
+        };
+        // Bounded, so that a flood cannot stall the flight.
+        for _ in 0..100_000 {
+            match conn.try_recv() {
+                Ok((header, m)) => {
+                    let mut t = self.telemetry();
+                    absorb(&mut t, self.target, clock.now(), &header, m);
+                }
+                Err(mavlink::error::MessageReadError::Parse(_)) => {
+                    self.telemetry().bad_packets += 1
+                }
+                Err(mavlink::error::MessageReadError::Io(_)) => break,
+            }
         }
     }
 
@@ -221,7 +232,6 @@ fn read_loop(
     stop: &AtomicBool,
     target: (u8, u8),
     clock: &FlightClock,
-    drained: &AtomicU64,
 ) {
     while !stop.load(Ordering::SeqCst) {
         let received = conn.try_recv();
@@ -242,7 +252,6 @@ fn read_loop(
                     // Nothing there: poll again soon (0.5 ms keeps the
                     // reader cheap and the latency far below the setpoint
                     // period).
-                    drained.fetch_add(1, Ordering::SeqCst);
                     std::thread::sleep(std::time::Duration::from_micros(500));
                     continue;
                 }
@@ -253,40 +262,46 @@ fn read_loop(
                 continue;
             }
         };
-        if header.system_id != target.0 as u32 {
-            continue;
-        }
         let now = clock.now();
         let mut t = telemetry.lock().unwrap_or_else(|p| p.into_inner());
-        match m {
-            MavMessage::HEARTBEAT(h)
-                if header.component_id == target.1
-                    && h.autopilot != msg::MavAutopilot::MAV_AUTOPILOT_INVALID =>
-            {
-                t.heartbeat_at = Some(now);
-                t.armed = h
-                    .base_mode
-                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                t.custom_mode = h.custom_mode;
-            }
-            MavMessage::LOCAL_POSITION_NED(p) => {
-                let v = [p.x, p.y, p.z, p.vx, p.vy, p.vz];
-                if v.iter().all(|x| x.is_finite()) {
-                    t.position_at = Some(now);
-                    t.position = [p.x, p.y, p.z];
-                    t.velocity = [p.vx, p.vy, p.vz];
-                }
-            }
-            MavMessage::ATTITUDE(a) if a.yaw.is_finite() => t.yaw = a.yaw,
-            MavMessage::EXTENDED_SYS_STATE(s) => t.landed_state = Some(s.landed_state),
-            MavMessage::COMMAND_ACK(a) => {
-                t.acks.push_back((a.command, a.result));
-                // Unclaimed acks of old commands must not pile up.
-                while t.acks.len() > 64 {
-                    t.acks.pop_front();
-                }
-            }
-            _ => {}
+        absorb(&mut t, target, now, &header, m);
+    }
+}
+
+/// Takes one message of the autopilot (system `target.0`; heartbeats only
+/// from component `target.1`) into the telemetry, stamped `now`.
+fn absorb(t: &mut Telemetry, target: (u8, u8), now: f64, header: &MavHeader, m: MavMessage) {
+    if header.system_id != target.0 as u32 {
+        return;
+    }
+    match m {
+        MavMessage::HEARTBEAT(h)
+            if header.component_id == target.1
+                && h.autopilot != msg::MavAutopilot::MAV_AUTOPILOT_INVALID =>
+        {
+            t.heartbeat_at = Some(now);
+            t.armed = h
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+            t.custom_mode = h.custom_mode;
         }
+        MavMessage::LOCAL_POSITION_NED(p) => {
+            let v = [p.x, p.y, p.z, p.vx, p.vy, p.vz];
+            if v.iter().all(|x| x.is_finite()) {
+                t.position_at = Some(now);
+                t.position = [p.x, p.y, p.z];
+                t.velocity = [p.vx, p.vy, p.vz];
+            }
+        }
+        MavMessage::ATTITUDE(a) if a.yaw.is_finite() => t.yaw = a.yaw,
+        MavMessage::EXTENDED_SYS_STATE(s) => t.landed_state = Some(s.landed_state),
+        MavMessage::COMMAND_ACK(a) => {
+            t.acks.push_back((a.command, a.result));
+            // Unclaimed acks of old commands must not pile up.
+            while t.acks.len() > 64 {
+                t.acks.pop_front();
+            }
+        }
+        _ => {}
     }
 }

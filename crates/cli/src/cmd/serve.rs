@@ -53,7 +53,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(h) = args.height {
         cfg.height = h;
     }
-    let start_altitude = cfg.start_altitude;
+    // The drone's centre climbs to `start_altitude` in eval; it rests
+    // `drone_radius` above the floor at its start point, the origin of the
+    // vehicle's local frame.
+    let start_height = cfg.start_altitude - cfg.drone_radius;
     let sim =
         EmbeddedSim::load(&args.world, cfg).with_context(|| format!("--world {}", args.world))?;
     let mut server = Server::bind(sim, args.seed, &args.addr)
@@ -68,8 +71,11 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let flavour = Flavour::parse(&args.mavlink_autopilot)
             .map_err(|e| anyhow::anyhow!("--mavlink-autopilot: {e}"))?;
         let mut params = VehicleParams::new(flavour);
-        // So that `fly` starts an episode where `eval` does.
-        params.takeoff_altitude_m = start_altitude;
+        // So that `fly` follows from the altitude `eval` starts at:
+        // MIS_TAKEOFF_ALT is the height above the start point (the local
+        // origin), so the start altitude less the height the drone rests at
+        // (1.25 m with the defaults; 1.5 put the drone 0.25 m above eval's).
+        params.takeoff_altitude_m = start_height;
         params.deny_arming = args.mavlink_deny_arming;
         let conn = wire::open(addr).map_err(|e| anyhow::anyhow!("--mavlink: {e}"))?;
         server = server.with_autopilot(Box::new(Vehicle::new(conn, params)));
