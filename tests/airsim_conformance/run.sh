@@ -10,23 +10,19 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 venv="${AIRSIM_VENV:-$here/.venv}"
+source "$root/tests/lib/venv.sh"
 
-if ! "$venv/bin/python" -c "import airsim, msgpackrpc, numpy" 2>/dev/null; then
-    echo "creating $venv (airsim==1.8.1)" >&2
-    python3 -m venv "$venv"
-    # msgpack-rpc-python 0.4.1 needs msgpack-python 0.5.x and tornado < 5;
-    # airsim's setup.py imports numpy and msgpackrpc, so they come first and
-    # the builds run without isolation. --no-deps keeps airsim from pulling
-    # opencv and numpy 2.
-    "$venv/bin/pip" install -q "numpy<2" "msgpack-python==0.5.6" "tornado==4.5.3" wheel
-    "$venv/bin/pip" install -q --no-deps --no-build-isolation "msgpack-rpc-python==0.4.1"
-    "$venv/bin/pip" install -q --no-deps --no-build-isolation "airsim==1.8.1"
-fi
+# msgpack-rpc-python 0.4.1 needs msgpack-python 0.5.x and tornado < 5;
+# airsim's setup.py imports numpy and msgpackrpc, so they come first and
+# the builds run without isolation. --no-deps keeps airsim from pulling
+# opencv and numpy 2.
+ensure_venv "$venv" "airsim msgpackrpc numpy" "airsim==1.8.1" \
+    "numpy<2" "msgpack-python==0.5.6" "tornado==4.5.3" wheel \
+    -- --no-deps --no-build-isolation "msgpack-rpc-python==0.4.1" \
+    -- --no-deps --no-build-isolation "airsim==1.8.1"
 
 cd "$root"
-cargo build -q -p skyfollow --bin skyfollow
-target_dir="$(cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')"
-bin="$target_dir/debug/skyfollow"
+bin="$(skyfollow_debug_bin "$venv/bin/python")"
 
 log="$(mktemp)"
 "$bin" serve --world hallway --addr 127.0.0.1:0 --seed 1 >"$log" 2>&1 &

@@ -14,12 +14,10 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 venv="${ONNX_VENV:-$here/.venv}"
+source "$root/tests/lib/venv.sh"
 
-if ! "$venv/bin/python" -c "import onnx, onnxruntime, numpy" 2>/dev/null; then
-    echo "creating $venv (onnx, onnxruntime, numpy)" >&2
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install -q "onnx==1.24.0" "onnxruntime==1.32.0" "numpy==2.4.6"
-fi
+ensure_venv "$venv" "onnx onnxruntime numpy" "onnx, onnxruntime, numpy" \
+    "onnx==1.24.0" "onnxruntime==1.32.0" "numpy==2.4.6"
 
 cd "$root"
 bin="${SKYFOLLOW_BIN:-}"
@@ -28,9 +26,7 @@ if [ -z "$bin" ]; then
     # (a release build would add about 10 minutes cold). The agent crate and
     # every dependency are opt-level 3 in dev too, so its Q-values are the
     # release build's; docs/deploy.md's latencies are the release binary's.
-    cargo build -q -p skyfollow --bin skyfollow
-    target_dir="$(cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')"
-    bin="$target_dir/debug/skyfollow"
+    bin="$(skyfollow_debug_bin "$venv/bin/python")"
 fi
 
 if [ "$#" -gt 0 ]; then policies=("$@"); else policies=(models/*.safetensors); fi
