@@ -133,6 +133,12 @@ pub struct MavlinkFlight<C> {
     fault: Option<Fault>,
     /// Time of the last fresh observation.
     observed_at: f64,
+    /// Real time: when the current setpoint period ends (the periods are
+    /// scheduled against the clock, so that capturing and choosing an
+    /// action come out of the control period instead of lengthening it).
+    due: Option<f64>,
+    /// The control steps of this flight, as flown.
+    timing: ControlTiming,
     log: Vec<String>,
     quiet: bool,
 }
@@ -155,6 +161,8 @@ impl<C: Camera> MavlinkFlight<C> {
             next_heartbeat: 0.0,
             fault: None,
             observed_at: 0.0,
+            due: None,
+            timing: ControlTiming::default(),
             log: Vec::new(),
             quiet: false,
         }
@@ -174,6 +182,26 @@ impl<C: Camera> MavlinkFlight<C> {
     /// The fault that ended the flight, if one did.
     pub fn fault(&self) -> Option<&Fault> {
         self.fault.as_ref()
+    }
+
+    /// How the control steps of this flight were flown.
+    pub fn timing(&self) -> &ControlTiming {
+        &self.timing
+    }
+
+    /// Logs [`Self::timing`] (the end of a flight).
+    pub fn note_timing(&mut self) {
+        let t = self.timing.clone();
+        if t.steps > 1 {
+            self.note(format!(
+                "{} control steps, period mean {:.1} ms, max {:.1} ms (control period {:.0} ms), {} over 1.5 periods",
+                t.steps,
+                1e3 * t.sum_s / (t.steps - 1) as f64,
+                1e3 * t.max_s,
+                1e3 * t.period_s,
+                t.late
+            ));
+        }
     }
 
     /// The flight clock's time, s.
@@ -251,7 +279,20 @@ impl<C: Camera> MavlinkFlight<C> {
                 self.clock.advance(step);
                 self.link.sync();
             } else {
-                std::thread::sleep(std::time::Duration::from_secs_f64(step));
+                // Until the period's end on the clock, counted from the
+                // last period's end: the time the camera and the policy
+                // took comes out of this period. Over a whole period late,
+                // it starts from now (no catching up).
+                let base = match self.due {
+                    Some(d) if now - d < period => d,
+                    _ => now,
+                };
+                let due = base + step;
+                let sleep = due - self.clock.now();
+                if sleep > 0.0 {
+                    std::thread::sleep(std::time::Duration::from_secs_f64(sleep));
+                }
+                self.due = Some(due);
             }
             left -= step;
             if let Some(silence) = self.heartbeat_silence() {
@@ -571,6 +612,39 @@ impl<C: Camera> MavlinkFlight<C> {
     }
 }
 
+/// The control steps of a flight as flown: the time between the starts of
+/// consecutive steps on the flight clock (simulated seconds in lock-step).
+#[derive(Clone, Debug, Default)]
+pub struct ControlTiming {
+    /// Control steps begun.
+    pub steps: u64,
+    /// The control period asked for, s.
+    pub period_s: f64,
+    /// Sum of the periods between step starts, s.
+    pub sum_s: f64,
+    /// The longest, s.
+    pub max_s: f64,
+    /// Periods longer than 1.5 control periods (a step late or skipped).
+    pub late: u64,
+    last: Option<f64>,
+}
+
+impl ControlTiming {
+    fn step(&mut self, now: f64, period: f64) {
+        self.period_s = period;
+        if let Some(last) = self.last {
+            let d = now - last;
+            self.sum_s += d;
+            self.max_s = self.max_s.max(d);
+            if d > 1.5 * period {
+                self.late += 1;
+            }
+        }
+        self.last = Some(now);
+        self.steps += 1;
+    }
+}
+
 /// The vertical speed (m/s) under which a takeoff counts as settled: the
 /// following starts from a hover.
 const SETTLED_M_S: f32 = 0.01;
@@ -605,6 +679,8 @@ pub fn shape_command(cfg: &FlyConfig, c: VelocityCommand, altitude: f32) -> Velo
 impl<C: Camera> Simulator for MavlinkFlight<C> {
     fn reset(&mut self, seed: u64) -> SimResult<()> {
         self.fault = None;
+        self.due = None;
+        self.timing = ControlTiming::default();
         self.holding = false;
         self.streaming = false;
         self.camera.start_episode(seed)?;
@@ -634,6 +710,7 @@ impl<C: Camera> Simulator for MavlinkFlight<C> {
         if let Some(f) = &self.fault {
             return Err(SimError::Backend(f.to_string()));
         }
+        self.timing.step(self.clock.now(), duration as f64);
         let mut left = duration as f64;
         let period = 1.0 / self.cfg.setpoint_hz;
         while left > 1e-9 {

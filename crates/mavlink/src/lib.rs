@@ -28,7 +28,7 @@ pub mod vehicle;
 pub mod wire;
 
 pub use config::{FailsafeAction, FlyConfig};
-pub use flight::{Camera, Fault, MavlinkFlight};
+pub use flight::{Camera, ControlTiming, Fault, MavlinkFlight};
 pub use link::{FlightClock, Link};
 pub use run::{fly_episode, FlightEnd, FlightOutcome};
 pub use vehicle::{Flavour, Vehicle, VehicleParams, VehicleStatus};

@@ -39,6 +39,16 @@ pub fn fly_episode<C: Camera, D: Detector, P: Policy + ?Sized>(
     policy: &mut P,
     seed: u64,
 ) -> FlightOutcome {
+    let outcome = fly(env, policy, seed);
+    env.sim_mut().note_timing();
+    outcome
+}
+
+fn fly<C: Camera, D: Detector, P: Policy + ?Sized>(
+    env: &mut FollowEnv<MavlinkFlight<C>, D>,
+    policy: &mut P,
+    seed: u64,
+) -> FlightOutcome {
     let mut stats = EpisodeStats::new(seed, env.config().max_steps);
     let (mut obs, mut info) = match env.reset(seed) {
         Ok(x) => x,
