@@ -85,7 +85,8 @@ pub struct VehicleParams {
     /// The largest gap a stream may have and still count (0.5 s: > 2 Hz).
     pub stream_gap_s: f64,
     /// Takeoff altitude above the start point, m (PX4 `MIS_TAKEOFF_ALT`;
-    /// `serve` sets it to the world's start altitude).
+    /// `serve` sets it to the world's start altitude less the drone's radius,
+    /// the height the drone rests at there, so it hovers at eval's altitude).
     pub takeoff_altitude_m: f32,
     /// Climb speed of takeoff, m/s (PX4 `MPC_TKO_SPEED` 1.5).
     pub takeoff_speed: f32,
