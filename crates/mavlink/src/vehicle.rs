@@ -556,13 +556,20 @@ impl Vehicle {
                 ));
                 self.set_mode(Mode::Hold { z });
             }
-            Mode::Takeoff { z: target } if (z - target).abs() < 0.05 => match self.params.flavour {
-                Flavour::Px4 => self.set_mode(Mode::Hold { z: target }),
-                Flavour::ArduPilot => {
-                    self.setpoint = None;
-                    self.set_mode(Mode::Guided)
+            // The climb (the embedded simulator's, see `climb`) ends at
+            // the target, in world z as the climb compares; from above it,
+            // Hold brings the drone down.
+            Mode::Takeoff { z: target }
+                if v.sim.drone_state().pose.position.z <= v.origin.z + target =>
+            {
+                match self.params.flavour {
+                    Flavour::Px4 => self.set_mode(Mode::Hold { z: target }),
+                    Flavour::ArduPilot => {
+                        self.setpoint = None;
+                        self.set_mode(Mode::Guided)
+                    }
                 }
-            },
+            }
             Mode::Land { touched: None } => {
                 let p = v.sim.drone_state().pose.position;
                 let ground = -v.sim.world().ground_height(p.x, p.y);
@@ -710,6 +717,13 @@ impl Vehicle {
 }
 
 impl Autopilot for Vehicle {
+    fn climb(&self, v: &VehicleView<'_>) -> Option<f32> {
+        match self.mode {
+            Mode::Takeoff { z } if self.armed => Some(v.origin.z + z),
+            _ => None,
+        }
+    }
+
     fn tick(&mut self, v: &VehicleView<'_>, dt: f64) -> Option<VelocityCommand> {
         self.receive(v);
         self.supervise(v);

@@ -287,6 +287,55 @@ impl EmbeddedSim {
         }
     }
 
+    /// Advances `duration` seconds (whole physics steps, as
+    /// [`Self::step_physics`]) in the takeoff's kinematic climb towards world
+    /// NED `target_z`: the steps `takeoff` takes, straight up at
+    /// `takeoff_speed`, ending at rest at the target; once there (or after a
+    /// collision) the drone holds still. `skyfollow serve --mavlink`'s
+    /// vehicle takes off with it, so that it hovers where `eval` starts.
+    pub fn climb_physics(&mut self, duration: f64, target_z: f32) {
+        let dt = 1.0 / self.config.physics_hz as f64;
+        self.command = VelocityCommand::default();
+        self.debt += duration.max(0.0);
+        while self.debt >= dt * (1.0 - 1e-6) {
+            self.debt -= dt;
+            if self.climbing(target_z) {
+                self.climb_step(target_z);
+                if !self.climbing(target_z) {
+                    self.landed = false;
+                    self.drone.velocity = Vec3::ZERO;
+                }
+            } else {
+                self.substep(dt as f32);
+            }
+        }
+        if self.debt < 0.0 {
+            self.debt = 0.0;
+        }
+    }
+
+    /// Whether the takeoff's climb to `target_z` goes on.
+    fn climbing(&self, target_z: f32) -> bool {
+        self.drone.position.z > target_z && !self.collision.has_collided
+    }
+
+    /// One physics step of the takeoff's kinematic climb.
+    fn climb_step(&mut self, target_z: f32) {
+        let dt = 1.0 / self.config.physics_hz;
+        let climb = self.config.takeoff_speed * dt;
+        // A kinematic climb: straight up at the takeoff speed.
+        self.drone.position.z = (self.drone.position.z - climb).max(target_z);
+        self.drone.velocity = Vec3::new(0.0, 0.0, -self.config.takeoff_speed);
+        self.world_margin -= climb;
+        self.person_margin -= climb;
+        self.person_margin -= self.step_person(dt);
+        self.steps += 1;
+        // The floor is where it starts from: it does not count.
+        self.landed = self.drone.position.z > -self.config.drone_radius - 0.02;
+        self.check_world();
+        self.check_person();
+    }
+
     fn substep(&mut self, dt: f32) {
         let person_moved = self.step_person(dt);
         self.steps += 1;
@@ -591,22 +640,10 @@ impl Simulator for EmbeddedSim {
             return Ok(());
         }
         let target = -self.config.start_altitude;
-        let dt = 1.0 / self.config.physics_hz;
-        let climb = self.config.takeoff_speed * dt;
         self.command = VelocityCommand::default();
         self.landed = false;
-        while self.drone.position.z > target && !self.collision.has_collided {
-            // A kinematic climb: straight up at the takeoff speed.
-            self.drone.position.z = (self.drone.position.z - climb).max(target);
-            self.drone.velocity = Vec3::new(0.0, 0.0, -self.config.takeoff_speed);
-            self.world_margin -= climb;
-            self.person_margin -= climb;
-            self.person_margin -= self.step_person(dt);
-            self.steps += 1;
-            // The floor is where it starts from: it does not count.
-            self.landed = self.drone.position.z > -self.config.drone_radius - 0.02;
-            self.check_world();
-            self.check_person();
+        while self.climbing(target) {
+            self.climb_step(target);
         }
         self.landed = false;
         self.drone.velocity = Vec3::ZERO;

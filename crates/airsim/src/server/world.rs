@@ -114,6 +114,13 @@ pub trait Autopilot: Send {
     /// due, and return the command to hold through the step, or `None` to
     /// leave the vehicle to the AirSim API's moves (a disarmed vehicle).
     fn tick(&mut self, vehicle: &VehicleView<'_>, dt: f64) -> Option<VelocityCommand>;
+    /// After a tick that gave a command: `Some(z)` to fly the step in the
+    /// embedded simulator's own takeoff climb (kinematic, at
+    /// `sim.takeoff_speed`, the climb of `eval` and of AirSim's `takeoff`)
+    /// towards world NED `z` instead of the command.
+    fn climb(&self, _vehicle: &VehicleView<'_>) -> Option<f32> {
+        None
+    }
     /// The world was reset (AirSim's `reset`, `skyfollowReset`): the vehicle
     /// stands on the floor at its start point again.
     fn reset(&mut self, vehicle: &VehicleView<'_>);
@@ -215,13 +222,20 @@ impl ServedWorld {
                 sim: &self.sim,
                 origin: self.origin,
             };
-            match ap.tick(&view, chunk) {
+            let command = ap.tick(&view, chunk);
+            let climb = command.and(ap.climb(&view));
+            match command {
                 Some(cmd) => {
                     if self.motion.is_some() {
                         self.end_motion();
                     }
-                    self.sim.set_command(cmd);
-                    self.sim.step_physics(chunk);
+                    match climb {
+                        Some(z) => self.sim.climb_physics(chunk, z),
+                        None => {
+                            self.sim.set_command(cmd);
+                            self.sim.step_physics(chunk);
+                        }
+                    }
                 }
                 None => self.advance_motion(chunk),
             }
