@@ -88,7 +88,9 @@ pub struct VehicleParams {
     /// `serve` sets it to the world's start altitude less the drone's radius,
     /// the height the drone rests at there, so it hovers at eval's altitude).
     pub takeoff_altitude_m: f32,
-    /// Climb speed of takeoff, m/s (PX4 `MPC_TKO_SPEED` 1.5).
+    /// Climb speed of takeoff, m/s (PX4 `MPC_TKO_SPEED` 1.5), where the
+    /// world does not climb itself: `skyfollow serve` takes off with its
+    /// simulator's own climb, at `sim.takeoff_speed` ([`Autopilot::climb`]).
     pub takeoff_speed: f32,
     /// Descent speed of landing, m/s (PX4 `MPC_LAND_SPEED` 0.7).
     pub land_speed: f32,
