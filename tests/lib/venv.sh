@@ -2,7 +2,7 @@
 # packages (tests/airsim_conformance/run.sh, tests/mavlink/run.sh,
 # tests/onnx/run.sh): source it, then call the functions. Bash only.
 #
-#   ensure_venv VENV "IMPORTS" "WHAT" -- PIP_ARGS...
+#   ensure_venv VENV "IMPORTS" "WHAT" PIP_ARGS... [-- PIP_ARGS...]
 #       Creates the virtual environment VENV unless its python already
 #       imports every module in IMPORTS (space-separated); then runs
 #       `VENV/bin/pip install -q PIP_ARGS...`, once per `--`-separated
