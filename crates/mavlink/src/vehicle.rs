@@ -85,9 +85,12 @@ pub struct VehicleParams {
     /// The largest gap a stream may have and still count (0.5 s: > 2 Hz).
     pub stream_gap_s: f64,
     /// Takeoff altitude above the start point, m (PX4 `MIS_TAKEOFF_ALT`;
-    /// `serve` sets it to the world's start altitude).
+    /// `serve` sets it to the world's start altitude less the drone's radius,
+    /// the height the drone rests at there, so it hovers at eval's altitude).
     pub takeoff_altitude_m: f32,
-    /// Climb speed of takeoff, m/s (PX4 `MPC_TKO_SPEED` 1.5).
+    /// Climb speed of takeoff, m/s (PX4 `MPC_TKO_SPEED` 1.5), where the
+    /// world does not climb itself: `skyfollow serve` takes off with its
+    /// simulator's own climb, at `sim.takeoff_speed` ([`Autopilot::climb`]).
     pub takeoff_speed: f32,
     /// Descent speed of landing, m/s (PX4 `MPC_LAND_SPEED` 0.7).
     pub land_speed: f32,
@@ -555,13 +558,20 @@ impl Vehicle {
                 ));
                 self.set_mode(Mode::Hold { z });
             }
-            Mode::Takeoff { z: target } if (z - target).abs() < 0.05 => match self.params.flavour {
-                Flavour::Px4 => self.set_mode(Mode::Hold { z: target }),
-                Flavour::ArduPilot => {
-                    self.setpoint = None;
-                    self.set_mode(Mode::Guided)
+            // The climb (the embedded simulator's, see `climb`) ends at
+            // the target, in world z as the climb compares; from above it,
+            // Hold brings the drone down.
+            Mode::Takeoff { z: target }
+                if v.sim.drone_state().pose.position.z <= v.origin.z + target =>
+            {
+                match self.params.flavour {
+                    Flavour::Px4 => self.set_mode(Mode::Hold { z: target }),
+                    Flavour::ArduPilot => {
+                        self.setpoint = None;
+                        self.set_mode(Mode::Guided)
+                    }
                 }
-            },
+            }
             Mode::Land { touched: None } => {
                 let p = v.sim.drone_state().pose.position;
                 let ground = -v.sim.world().ground_height(p.x, p.y);
@@ -709,6 +719,13 @@ impl Vehicle {
 }
 
 impl Autopilot for Vehicle {
+    fn climb(&self, v: &VehicleView<'_>) -> Option<f32> {
+        match self.mode {
+            Mode::Takeoff { z } if self.armed => Some(v.origin.z + z),
+            _ => None,
+        }
+    }
+
     fn tick(&mut self, v: &VehicleView<'_>, dt: f64) -> Option<VelocityCommand> {
         self.receive(v);
         self.supervise(v);
