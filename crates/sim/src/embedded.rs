@@ -8,6 +8,7 @@ use crate::camera::raycast::{Geom, SimdPath};
 use crate::camera::{Camera, SceneItem, Tone};
 use crate::config::SimConfig;
 use crate::drone::{Drone, FlightModel};
+use crate::figure::{Figure, FigureStyle};
 use crate::geometry::{Shape, Sphere};
 use crate::person::{self, Part, Person};
 use crate::world::generate::generate_world;
@@ -60,6 +61,8 @@ pub struct EmbeddedSim {
     /// touch it (conservative advancement: skips contact queries).
     world_margin: f32,
     person_margin: f32,
+    /// How the person is drawn in the images ([`FigureStyle::Full`] unless set).
+    figure_style: FigureStyle,
 }
 
 impl EmbeddedSim {
@@ -90,6 +93,7 @@ impl EmbeddedSim {
             debt: 0.0,
             world_margin: 0.0,
             person_margin: 0.0,
+            figure_style: FigureStyle::Full,
             world: Arc::new(world),
             source: None,
             world_seed: None,
@@ -175,9 +179,41 @@ impl EmbeddedSim {
         self.world.person.segmentation_id
     }
 
-    /// The person's body solids, NED.
+    /// The person's body solids, NED: what collisions test against (the
+    /// images draw [`EmbeddedSim::person_figure`], within about 0.1 m of them).
     pub fn person_shapes(&self) -> [Shape; 6] {
         self.person.body().map(|(s, _)| s)
+    }
+
+    /// How the person is drawn in depth, segmentation and Scene images.
+    pub fn figure_style(&self) -> FigureStyle {
+        self.figure_style
+    }
+
+    /// Draws the person as `style` from the next capture on (the ladder of
+    /// docs/detectors.md; [`FigureStyle::Capsules`] is the figure before
+    /// issue 27). Dynamics and collisions do not depend on it.
+    pub fn set_figure_style(&mut self, style: FigureStyle) {
+        self.figure_style = style;
+    }
+
+    /// The figure the camera draws now, with the world's colours.
+    pub fn person_figure(&self) -> Figure {
+        let spec = &self.world.person;
+        let mut f = self.person.figure(self.figure_style);
+        f.palette = [
+            spec.skin,
+            spec.shirt,
+            spec.trousers,
+            person::HAIR,
+            person::SHOES,
+        ];
+        f
+    }
+
+    /// The walking person (its gait phase and amplitude, for tests and tools).
+    pub fn person(&self) -> &Person {
+        &self.person
     }
 
     /// Moves the drone (teleport: velocity and yaw rate zeroed; only
@@ -646,16 +682,30 @@ impl Simulator for EmbeddedSim {
         }
         self.refresh_person_items();
         let (origin, yaw) = (self.drone.position, self.drone.yaw);
+        // The analytic figure is cast over the static world per pixel; the
+        // capsules (the old figure) go through the SIMD caster.
+        let figure = self.figure_style.analytic().then(|| self.person_figure());
+        let traced = match figure {
+            Some(_) => &self.items[..self.static_items],
+            None => &self.items[..],
+        };
+        let person_item = self.static_items as u16;
         let is_image = |r: &ImageType| matches!(r, ImageType::Scene | ImageType::Segmentation);
         let image_camera = match &mut self.image_camera {
             Some(c) if requests.iter().any(is_image) => {
-                c.trace(&self.items, origin, yaw);
+                c.trace(traced, origin, yaw);
+                if let Some(f) = &figure {
+                    c.overlay_figure(f, person_item);
+                }
                 Some(&*c)
             }
             _ => None,
         };
         if image_camera.is_none() || !requests.iter().all(is_image) {
-            self.camera.trace(&self.items, origin, yaw);
+            self.camera.trace(traced, origin, yaw);
+            if let Some(f) = &figure {
+                self.camera.overlay_figure(f, person_item);
+            }
         }
         let images = image_camera.unwrap_or(&self.camera);
         for r in requests {

@@ -32,6 +32,7 @@ pub mod camera;
 pub mod config;
 pub mod drone;
 mod embedded;
+pub mod figure;
 pub mod geometry;
 pub mod person;
 pub mod world;

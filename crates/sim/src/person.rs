@@ -7,6 +7,7 @@
 
 use crate::api::Pose;
 use crate::drone::wrap_angle;
+use crate::figure::{Figure, FigurePart, FigureStyle, Prim, PARTS};
 use crate::geometry::{Capsule, Shape, Sphere};
 use crate::world::{RouteMode, World};
 use glam::{Vec2, Vec3};
@@ -65,6 +66,10 @@ pub struct Person {
     pause_left: f32,
     /// Gait phase, radians.
     phase: f32,
+    /// How far the drawn figure swings its limbs, 0 (standing) to 1
+    /// (walking at this episode's speed): follows the walked speed over
+    /// about 0.25 s, so the figure stands while the person pauses.
+    gait: f32,
 }
 
 impl Person {
@@ -100,6 +105,7 @@ impl Person {
             offset: Vec2::ZERO,
             pause_left: 0.0,
             phase: 0.0,
+            gait: 0.0,
         }
     }
 
@@ -130,6 +136,7 @@ impl Person {
     pub fn step(&mut self, world: &World, dt: f32) {
         if self.pause_left > 0.0 {
             self.pause_left -= dt;
+            self.settle_gait(0.0, dt);
             return;
         }
         let goal = world.route.waypoints[self.target] + self.offset;
@@ -150,6 +157,17 @@ impl Person {
         self.xy += Vec2::from_angle(self.yaw) * step;
         self.phase = (self.phase + step / STRIDE * std::f32::consts::TAU) % std::f32::consts::TAU;
         self.ground = world.ground_height(self.xy.x, self.xy.y);
+        self.settle_gait(v / self.speed, dt);
+    }
+
+    fn settle_gait(&mut self, target: f32, dt: f32) {
+        self.gait += (target.clamp(0.0, 1.0) - self.gait) * (dt / 0.25).min(1.0);
+    }
+
+    /// Gait phase (radians, advancing 2 pi per 1.4 m walked) and swing
+    /// amplitude (0 standing, 1 walking).
+    pub fn gait(&self) -> (f32, f32) {
+        (self.phase, self.gait)
     }
 
     fn next_target(&mut self, world: &World) {
@@ -262,6 +280,178 @@ impl Person {
             up,
             fwd,
             swing: self.phase.sin(),
+        }
+    }
+}
+
+/// Segment lengths and radii of the drawn figure, metres (a 1.75 m adult:
+/// head 0.233 m, 1/7.5 of the height; shoulders 0.38 m apart, hips 0.18 m).
+mod build {
+    pub const THIGH: f32 = 0.44;
+    pub const SHIN: f32 = 0.40;
+    pub const ANKLE: f32 = 0.08;
+    pub const UPPER_ARM: f32 = 0.29;
+    pub const FOREARM: f32 = 0.25;
+    pub const HIP_SIDE: f32 = 0.09;
+    pub const SHOULDER_SIDE: f32 = 0.19;
+    /// Shoulder joints above the hip joints.
+    pub const SHOULDER_ABOVE_HIP: f32 = 0.52;
+    /// Hip swing, shoulder swing (radians) at full gait.
+    pub const HIP_SWING: f32 = 0.45;
+    pub const SHOULDER_SWING: f32 = 0.35;
+    /// Knee flexion standing, and added at mid-swing.
+    pub const KNEE_STAND: f32 = 0.05;
+    pub const KNEE_SWING: f32 = 0.9;
+    /// Elbow flexion standing, and added with the arm forward.
+    pub const ELBOW_STAND: f32 = 0.2;
+    pub const ELBOW_SWING: f32 = 0.5;
+    /// Arms held out from the body (radians): a gap between arm and torso.
+    pub const ABDUCTION: f32 = 0.12;
+    pub const HEAD_RADII: [f32; 3] = [0.078, 0.098, 0.1165];
+}
+
+impl Person {
+    /// The figure the camera draws (depth, segmentation and Scene), posed
+    /// by the gait in `style` (standing still without it).
+    pub fn figure(&self, style: FigureStyle) -> Figure {
+        use build::*;
+        let feet = self.xy.extend(-self.ground);
+        let fwd = Vec2::from_angle(self.yaw).extend(0.0);
+        let right = Vec3::new(-fwd.y, fwd.x, 0.0);
+        let up = Vec3::NEG_Z;
+        let (phase, amp) = if style.gait() {
+            (self.phase, self.gait)
+        } else {
+            (0.0, 0.0)
+        };
+        // Direction of a limb swung forward by `pitch` and out by `out`.
+        let limb = |pitch: f32, out: f32, side: f32| {
+            (fwd * pitch.sin() - up * pitch.cos()) * out.cos() + right * (side * out.sin())
+        };
+        // Legs: side +1 right, -1 left (half a cycle apart).
+        let leg = |side: f32| {
+            let ph = if side > 0.0 {
+                phase
+            } else {
+                phase + std::f32::consts::PI
+            };
+            let hip = HIP_SWING * amp * ph.sin();
+            let knee = KNEE_STAND + KNEE_SWING * amp * ph.cos().max(0.0).powi(2);
+            (hip, hip - knee, ph)
+        };
+        let legs = [leg(1.0), leg(-1.0)];
+        // The pelvis sits so that the lower foot stands on the ground.
+        let hip_h = ANKLE
+            + legs
+                .iter()
+                .map(|&(th, ts, _)| THIGH * th.cos() + SHIN * ts.cos())
+                .fold(0.0f32, f32::max);
+        let at = |h: f32, side: f32, ahead: f32| feet + up * h + right * side + fwd * ahead;
+        let cone = |a: Vec3, b: Vec3, ra: f32, rb: f32| Prim::Cone { a, b, ra, rb };
+        let ellipsoid = |c: Vec3, radii: [f32; 3]| Prim::Ellipsoid {
+            c,
+            axes: [right, fwd, up],
+            radii: Vec3::from_array(radii),
+        };
+        let part = |prim: Prim, part: Part| FigurePart {
+            prim,
+            part,
+            tone: None,
+        };
+        let toned = |prim: Prim, part: Part, point: Vec3, normal: Vec3, second: Part| FigurePart {
+            prim,
+            part,
+            tone: Some(PartTone {
+                point,
+                normal: normal.normalize(),
+                part: second,
+            }),
+        };
+        let sh_h = hip_h + SHOULDER_ABOVE_HIP;
+        let head_c = at(hip_h + 0.715, 0.0, 0.01);
+        let mut parts = Vec::with_capacity(PARTS);
+        parts.push(part(
+            ellipsoid(at(hip_h + 0.03, 0.0, 0.0), [0.165, 0.11, 0.13]),
+            Part::Trousers,
+        ));
+        parts.push(part(
+            ellipsoid(at(hip_h + 0.22, 0.0, 0.0), [0.15, 0.10, 0.16]),
+            Part::Shirt,
+        ));
+        parts.push(part(
+            ellipsoid(at(hip_h + 0.40, 0.0, 0.0), [0.175, 0.115, 0.17]),
+            Part::Shirt,
+        ));
+        parts.push(part(
+            cone(
+                at(hip_h + 0.54, 0.0, 0.0),
+                at(hip_h + 0.64, 0.0, 0.01),
+                0.055,
+                0.05,
+            ),
+            Part::Skin,
+        ));
+        // Hair over the crown and the back of the head; the face forward.
+        parts.push(toned(
+            ellipsoid(head_c, HEAD_RADII),
+            Part::Skin,
+            head_c + up * 0.03,
+            up * 0.5 - fwd * 0.87,
+            Part::Hair,
+        ));
+        for (k, side) in [1.0f32, -1.0].into_iter().enumerate() {
+            // Arms swing against the leg of their side.
+            let ph = legs[k].2;
+            let swing = -SHOULDER_SWING * amp * ph.sin();
+            let elbow_flex = ELBOW_STAND + ELBOW_SWING * amp * (-ph.sin()).max(0.0);
+            let shoulder = at(sh_h, side * SHOULDER_SIDE, 0.0);
+            let upper = limb(swing, ABDUCTION, side);
+            let elbow = shoulder + upper * UPPER_ARM;
+            let lower = limb(swing + elbow_flex, ABDUCTION * 0.6, side);
+            let wrist = elbow + lower * FOREARM;
+            parts.push(part(
+                cone(at(sh_h + 0.03, side * 0.06, 0.0), shoulder, 0.06, 0.056),
+                Part::Shirt,
+            ));
+            // Short sleeves: skin below the upper arm's middle.
+            parts.push(toned(
+                cone(shoulder, elbow, 0.055, 0.042),
+                Part::Shirt,
+                shoulder + upper * (UPPER_ARM * 0.55),
+                upper,
+                Part::Skin,
+            ));
+            parts.push(part(cone(elbow, wrist, 0.040, 0.031), Part::Skin));
+            parts.push(part(
+                cone(wrist + lower * 0.02, wrist + lower * 0.10, 0.037, 0.032),
+                Part::Skin,
+            ));
+        }
+        for (k, side) in [1.0f32, -1.0].into_iter().enumerate() {
+            let (thigh_pitch, shin_pitch, _) = legs[k];
+            let hip = at(hip_h, side * HIP_SIDE, 0.0);
+            let knee = hip + limb(thigh_pitch, 0.0, side) * THIGH;
+            let shin = limb(shin_pitch, 0.0, side);
+            let ankle = knee + shin * SHIN;
+            // The foot at a right angle to the shin, forward.
+            let foot = limb(shin_pitch + std::f32::consts::FRAC_PI_2, 0.0, side);
+            parts.push(part(cone(hip, knee, 0.080, 0.056), Part::Trousers));
+            parts.push(part(cone(knee, ankle, 0.052, 0.040), Part::Trousers));
+            parts.push(part(
+                cone(
+                    ankle + shin * 0.015 - foot * 0.035,
+                    ankle + shin * 0.03 + foot * 0.15,
+                    0.045,
+                    0.038,
+                ),
+                Part::Shoes,
+            ));
+        }
+        Figure {
+            parts: parts.try_into().expect("PARTS solids"),
+            feet,
+            style,
+            palette: [[128; 3]; 5],
         }
     }
 }

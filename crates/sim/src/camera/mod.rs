@@ -6,9 +6,62 @@ mod lanes;
 pub mod raycast;
 
 use crate::api::{CameraSpec, Image};
+use crate::figure::{Figure, FigurePart, PARTS, SHADOW_RADIUS};
 use crate::world::Light;
 use glam::Vec3;
 use raycast::{Geom, Hits, Prepared, Rays, SimdPath, NO_HIT};
+
+/// Inclusive pixel rectangle `[i0, i1] x [j0, j1]`; empty when `i0 > i1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PixelRect {
+    i0: usize,
+    i1: usize,
+    j0: usize,
+    j1: usize,
+}
+
+impl PixelRect {
+    const EMPTY: PixelRect = PixelRect {
+        i0: 1,
+        i1: 0,
+        j0: 1,
+        j1: 0,
+    };
+    fn is_empty(&self) -> bool {
+        self.i0 > self.i1 || self.j0 > self.j1
+    }
+    fn covers(&self, i: usize, j: usize) -> bool {
+        i >= self.i0 && i <= self.i1 && j >= self.j0 && j <= self.j1
+    }
+    fn union(self, o: PixelRect) -> PixelRect {
+        if self.is_empty() {
+            return o;
+        }
+        if o.is_empty() {
+            return self;
+        }
+        PixelRect {
+            i0: self.i0.min(o.i0),
+            i1: self.i1.max(o.i1),
+            j0: self.j0.min(o.j0),
+            j1: self.j1.max(o.j1),
+        }
+    }
+    fn width(&self) -> usize {
+        self.i1 + 1 - self.i0
+    }
+}
+
+/// The figure drawn over the last trace: where, and what lay behind it.
+struct Overlay {
+    figure: Figure,
+    rects: [PixelRect; PARTS],
+    /// Every part's rectangle and the contact shadow's.
+    rect: PixelRect,
+    /// The static world's hits inside `rect`, row-major.
+    bg_t: Vec<f32>,
+    bg_idx: Vec<u16>,
+}
 
 /// One visible surface and how it looks.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,6 +103,8 @@ pub struct Camera {
     idx: Vec<u16>,
     origin: Vec3,
     yaw: f32,
+    /// The person's figure cast over the last trace, if any.
+    overlay: Option<Overlay>,
 }
 
 impl Camera {
@@ -75,6 +130,7 @@ impl Camera {
             idx: vec![NO_HIT; n],
             origin: Vec3::ZERO,
             yaw: 0.0,
+            overlay: None,
         }
     }
 
@@ -109,6 +165,100 @@ impl Camera {
         );
         self.origin = origin;
         self.yaw = yaw;
+        if let Some(o) = &mut self.overlay {
+            o.rect = PixelRect::EMPTY;
+        }
+    }
+
+    /// Pixels a sphere at `c` of radius `r` may cover (one pixel of margin).
+    fn sphere_rect(&self, c: Vec3, r: f32) -> PixelRect {
+        let (fw, rt, dn) = raycast::axes(self.yaw);
+        let q = c - self.origin;
+        let (x, y, z) = (q.dot(fw), q.dot(rt), q.dot(dn));
+        let (Some(u), Some(v)) = (raycast::disc_slopes(x, y, r), raycast::disc_slopes(x, z, r))
+        else {
+            return PixelRect::EMPTY;
+        };
+        let (w, h) = (self.spec.width, self.spec.height);
+        let px = |k: f32, n: usize| k * self.rays.focal + n as f32 / 2.0 - 0.5;
+        let (i0, i1) = (px(u.0, w) - 1.0, px(u.1, w) + 1.0);
+        let (j0, j1) = (px(v.0, h) - 1.0, px(v.1, h) + 1.0);
+        if i1.is_nan() || j1.is_nan() || i0.is_nan() || j0.is_nan() {
+            return PixelRect {
+                i0: 0,
+                i1: w - 1,
+                j0: 0,
+                j1: h - 1,
+            };
+        }
+        if i1 < 0.0 || j1 < 0.0 || i0 > (w - 1) as f32 || j0 > (h - 1) as f32 {
+            return PixelRect::EMPTY;
+        }
+        let clamp = |p: f32, n: usize| p.clamp(0.0, (n - 1) as f32) as usize;
+        PixelRect {
+            i0: clamp(i0.floor(), w),
+            i1: clamp(i1.ceil(), w),
+            j0: clamp(j0.floor(), h),
+            j1: clamp(j1.ceil(), h),
+        }
+    }
+
+    /// Casts `figure` at every pixel centre of its parts' screen
+    /// rectangles over the last [`Camera::trace`] (which must not have
+    /// held the person): where a part is nearer, the depth is its distance
+    /// and the item index `item` (the person's, for segmentation). The
+    /// Scene image then draws the figure itself ([`Camera::scene`]).
+    pub fn overlay_figure(&mut self, figure: &Figure, item: u16) {
+        let mut rects = [PixelRect::EMPTY; PARTS];
+        let mut rect = PixelRect::EMPTY;
+        for (r, p) in rects.iter_mut().zip(&figure.parts) {
+            let (c, radius) = p.prim.bounds();
+            *r = self.sphere_rect(c, radius);
+            rect = rect.union(*r);
+        }
+        let solid = rect;
+        if figure.style.shading() {
+            rect = rect.union(self.sphere_rect(figure.feet, SHADOW_RADIUS));
+        }
+        let mut o = self.overlay.take().unwrap_or(Overlay {
+            figure: figure.clone(),
+            rects,
+            rect,
+            bg_t: Vec::new(),
+            bg_idx: Vec::new(),
+        });
+        o.figure = figure.clone();
+        o.rects = rects;
+        o.rect = rect;
+        o.bg_t.clear();
+        o.bg_idx.clear();
+        if !rect.is_empty() {
+            let w = self.spec.width;
+            for j in rect.j0..=rect.j1 {
+                o.bg_t
+                    .extend_from_slice(&self.t[j * w + rect.i0..=j * w + rect.i1]);
+                o.bg_idx
+                    .extend_from_slice(&self.idx[j * w + rect.i0..=j * w + rect.i1]);
+            }
+        }
+        if !solid.is_empty() {
+            let (s, c) = self.yaw.sin_cos();
+            let w = self.spec.width;
+            for j in solid.j0..=solid.j1 {
+                for i in solid.i0..=solid.i1 {
+                    let k = j * w + i;
+                    let b = self.rays.body_dir_at(i as f32 + 0.5, j as f32 + 0.5);
+                    let d = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
+                    if let Some((t, _, _)) =
+                        figure.hit(self.origin, d, self.t[k], |n| rects[n].covers(i, j))
+                    {
+                        self.t[k] = t;
+                        self.idx[k] = item;
+                    }
+                }
+            }
+        }
+        self.overlay = Some(o);
     }
 
     /// Ray length and item index per pixel of the last trace (`NO_HIT`: none).
@@ -177,8 +327,88 @@ impl Camera {
                 img.data[k * 3..k * 3 + 3].copy_from_slice(&rgb);
             }
         }
+        if let Some(o) = self.overlay.as_ref().filter(|o| !o.rect.is_empty()) {
+            self.draw_figure(o, items, light, &mut img);
+        }
         img
     }
+
+    /// Redraws the overlay's rectangle: the figure over the static world,
+    /// `n x n` samples a pixel (the style's), the contact shadow on the ground.
+    fn draw_figure(&self, o: &Overlay, items: &[SceneItem], light: &Light, img: &mut Image<u8>) {
+        let (s, c) = self.yaw.sin_cos();
+        let world = |b: Vec3| Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
+        let n = o.figure.style.supersample();
+        let (w, rw) = (self.spec.width, o.rect.width());
+        for j in o.rect.j0..=o.rect.j1 {
+            for i in o.rect.i0..=o.rect.i1 {
+                let local = (j - o.rect.j0) * rw + (i - o.rect.i0);
+                let bg_t = o.bg_t[local];
+                let background = match o.bg_idx[local] {
+                    NO_HIT => VOID,
+                    m => {
+                        let d = world(self.rays.body_dir_at(i as f32 + 0.5, j as f32 + 0.5));
+                        let p = self.origin + d * bg_t;
+                        let k = o.figure.shadow(p);
+                        shade(&items[m as usize], p, self.origin, light)
+                            .map(|v| (v as f32 * k) as u8)
+                    }
+                };
+                let mut sum = [0u32; 3];
+                for sy in 0..n {
+                    for sx in 0..n {
+                        let (x, y) = (
+                            i as f32 + (sx as f32 + 0.5) / n as f32,
+                            j as f32 + (sy as f32 + 0.5) / n as f32,
+                        );
+                        let d = world(self.rays.body_dir_at(x, y));
+                        let rgb = match o
+                            .figure
+                            .hit(self.origin, d, bg_t, |q| o.rects[q].covers(i, j))
+                        {
+                            Some((t, q, normal)) => shade_figure(
+                                &o.figure.parts[q],
+                                &o.figure,
+                                self.origin + d * t,
+                                normal,
+                                light,
+                            ),
+                            None => background,
+                        };
+                        for (a, v) in sum.iter_mut().zip(rgb) {
+                            *a += v as u32;
+                        }
+                    }
+                }
+                let k = (j * w + i) * 3;
+                let nn = (n * n) as u32;
+                for (ch, a) in sum.iter().enumerate() {
+                    img.data[k + ch] = ((a + nn / 2) / nn) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// Colour of the figure's `part` at `p` with outward `normal`.
+fn shade_figure(part: &FigurePart, fig: &Figure, p: Vec3, normal: Vec3, light: &Light) -> [u8; 3] {
+    let which = match part.tone {
+        Some(t) if (p - t.point).dot(t.normal) > 0.0 => t.part,
+        _ => part.part,
+    };
+    let color = fig.palette[which as usize];
+    let ndl = -normal.dot(light.direction);
+    let k = if fig.style.shading() {
+        // Light wrapping a little past the terminator, and an ambient term
+        // brighter on faces turned up (sky) than down (ground).
+        let wrap = ((ndl + 0.3) / 1.3).max(0.0);
+        let sky = 0.8 - 0.3 * normal.z;
+        light.ambient * sky + (1.0 - light.ambient) * wrap
+    } else {
+        let back = (-ndl).max(0.0) * 0.1;
+        light.ambient + (1.0 - light.ambient) * ndl.max(0.0) - back * light.ambient
+    };
+    color.map(|c| (c as f32 * k).clamp(0.0, 255.0) as u8)
 }
 
 /// Colour of `item` at surface point `p` seen from `eye`.

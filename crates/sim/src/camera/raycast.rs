@@ -127,6 +127,15 @@ impl Rays {
         Vec3::new(1.0, u, v).normalize()
     }
 
+    /// Unit body-frame direction through the image point `(x, y)`, in
+    /// pixels from the top-left corner (pixel `(i, j)`'s centre is
+    /// `(i + 0.5, j + 0.5)`).
+    pub fn body_dir_at(&self, x: f32, y: f32) -> Vec3 {
+        let u = (x - self.width as f32 / 2.0) / self.focal;
+        let v = (y - self.height as f32 / 2.0) / self.focal;
+        Vec3::new(1.0, u, v).normalize()
+    }
+
     /// World direction of pixel `(i, j)` for a camera at heading `yaw`.
     pub fn world_dir(&self, yaw: f32, i: usize, j: usize) -> Vec3 {
         let b = Self::body_dir(self.width, self.height, self.focal, i, j);
@@ -195,7 +204,7 @@ pub struct Prepared {
 /// Slope interval `[lo, hi]` (tangent of the angle off the optical axis) in
 /// which rays can meet a disc of radius `r` at `(f, s)` (forward, sideways)
 /// in one of the camera's two principal planes. `None`: entirely behind.
-fn disc_slopes(f: f32, s: f32, r: f32) -> Option<(f32, f32)> {
+pub(crate) fn disc_slopes(f: f32, s: f32, r: f32) -> Option<(f32, f32)> {
     use std::f32::consts::FRAC_PI_2;
     let dist = (f * f + s * s).sqrt();
     if dist <= r * 1.001 + 1e-4 {
@@ -230,7 +239,7 @@ fn hull(a: Option<(f32, f32)>, b: Option<(f32, f32)>) -> Option<(f32, f32)> {
 }
 
 /// Camera-frame axes for heading `yaw`: forward, right, down.
-fn axes(yaw: f32) -> (Vec3, Vec3, Vec3) {
+pub(crate) fn axes(yaw: f32) -> (Vec3, Vec3, Vec3) {
     let (s, c) = yaw.sin_cos();
     (Vec3::new(c, s, 0.0), Vec3::new(-s, c, 0.0), Vec3::Z)
 }
