@@ -180,7 +180,8 @@ impl EmbeddedSim {
     }
 
     /// The person's body solids, NED: what collisions test against (the
-    /// images draw [`EmbeddedSim::person_figure`], within about 0.1 m of them).
+    /// images draw [`EmbeddedSim::person_figure`], which reaches up to 0.28 m outside
+    /// them at the swinging feet and hands).
     pub fn person_shapes(&self) -> [Shape; 6] {
         self.person.body().map(|(s, _)| s)
     }

@@ -7,8 +7,8 @@
 //! ([`crate::camera::Camera::overlay_figure`]), into the same depth and
 //! item buffers, so DepthPerspective, DepthPlanar, Segmentation and Scene
 //! all show this one figure. Collisions (and `EmbeddedSim::person_shapes`)
-//! keep the six capsules of [`Person::body`], which stay within about 0.1 m
-//! of the drawn figure.
+//! keep the six capsules of [`Person::body`]; the drawn figure reaches up to
+//! 0.28 m outside them (swinging shins and feet, hands).
 //!
 //! [`Person::figure`]: crate::person::Person::figure
 //! [`Person::body`]: crate::person::Person::body

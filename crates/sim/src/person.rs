@@ -297,11 +297,11 @@ mod build {
     /// Shoulder joints above the hip joints.
     pub const SHOULDER_ABOVE_HIP: f32 = 0.52;
     /// Hip swing, shoulder swing (radians) at full gait.
-    pub const HIP_SWING: f32 = 0.45;
+    pub const HIP_SWING: f32 = 0.35;
     pub const SHOULDER_SWING: f32 = 0.35;
     /// Knee flexion standing, and added at mid-swing.
     pub const KNEE_STAND: f32 = 0.05;
-    pub const KNEE_SWING: f32 = 0.9;
+    pub const KNEE_SWING: f32 = 0.7;
     /// Elbow flexion standing, and added with the arm forward.
     pub const ELBOW_STAND: f32 = 0.2;
     pub const ELBOW_SWING: f32 = 0.5;
@@ -328,9 +328,10 @@ impl Person {
         let limb = |pitch: f32, out: f32, side: f32| {
             (fwd * pitch.sin() - up * pitch.cos()) * out.cos() + right * (side * out.sin())
         };
-        // Legs: side +1 right, -1 left (half a cycle apart).
+        // Legs: side +1 right, -1 left, half a cycle apart (the left leg
+        // forward when sin(phase) > 0, as in `body`).
         let leg = |side: f32| {
-            let ph = if side > 0.0 {
+            let ph = if side < 0.0 {
                 phase
             } else {
                 phase + std::f32::consts::PI

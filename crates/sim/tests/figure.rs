@@ -267,7 +267,7 @@ fn dump_figures() {
     let Ok(dir) = std::env::var("FIGURE_DUMP") else {
         return;
     };
-    for (n, (dist, bearing)) in [(2.0f32, 0.0f32), (4.0, 1.57), (6.0, 3.14)]
+    for (n, (dist, bearing)) in [(2.0f32, 0.0f32), (3.0, -1.57), (2.5, 3.14)]
         .into_iter()
         .enumerate()
     {
@@ -283,4 +283,59 @@ fn dump_figures() {
             std::fs::write(format!("{dir}/view{n}-{}.ppm", style.name()), out).unwrap();
         }
     }
+}
+
+/// How far the drawn figure reaches outside the collision body, metres
+/// (sampled along each part's axis, six directions at its radius).
+fn outside_body(p: &skyfollow_sim::person::Person, style: FigureStyle) -> f32 {
+    use skyfollow_sim::geometry::Shape;
+    let body = p.body();
+    let dist = |q: Vec3| {
+        body.iter()
+            .map(|(s, _)| match *s {
+                Shape::Capsule(c) => {
+                    let ab = c.b - c.a;
+                    let t = ((q - c.a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                    (q - (c.a + ab * t)).length() - c.radius
+                }
+                Shape::Sphere(s) => (q - s.center).length() - s.radius,
+                Shape::Box(_) => f32::INFINITY,
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    let f = p.figure(style);
+    let mut worst = 0.0f32;
+    for (n, part) in f.parts.iter().enumerate() {
+        let pts: Vec<(Vec3, f32)> = match part.prim {
+            Prim::Cone { a, b, ra, rb } => (0..=8)
+                .map(|k| (a.lerp(b, k as f32 / 8.0), ra + (rb - ra) * k as f32 / 8.0))
+                .collect(),
+            Prim::Ellipsoid { c, radii, .. } => vec![(c, radii.max_element())],
+        };
+        for (c, r) in pts {
+            for d in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+                let o = dist(c + d * r);
+                if o > 0.1 && std::env::var("FIGURE_DEBUG").is_ok() {
+                    eprintln!("part {n} {o}");
+                }
+                worst = worst.max(o);
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn figure_stays_near_the_collision_body() {
+    let w = skyfollow_sim::World::load("simple").unwrap();
+    let mut p = skyfollow_sim::person::Person::new(&w, 11);
+    let mut worst = 0.0f32;
+    for _ in 0..1000 {
+        p.step(&w, 0.01);
+        worst = worst.max(outside_body(&p, FigureStyle::Full));
+    }
+    eprintln!("figure outside the collision body by at most {worst:.3} m");
+    // The swinging shins and feet (knee flexion) and the hands (elbow
+    // flexion) leave the straight capsules: measured 0.275 m at most.
+    assert!(worst < 0.3, "figure {worst} m outside the collision body");
 }
