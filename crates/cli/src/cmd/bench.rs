@@ -86,6 +86,10 @@ pub struct SimBench {
     /// Control period: how long each command is held, seconds.
     #[arg(long, default_value_t = 0.25)]
     pub period: f32,
+    /// How the person is drawn: capsules (before issue 27), shape, gait,
+    /// shading or full (the default).
+    #[arg(long, default_value = "full")]
+    pub figure: String,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -119,6 +123,13 @@ fn bench_sim(b: SimBench) -> anyhow::Result<()> {
         ..SimConfig::default()
     };
     let mut sim = EmbeddedSim::load(&b.world, config)?;
+    let Some(style) = skyfollow_sim::figure::FigureStyle::from_name(&b.figure) else {
+        bail!(
+            "--figure {}: expected capsules, shape, gait, shading or full",
+            b.figure
+        );
+    };
+    sim.set_figure_style(style);
     if b.simd != "auto" {
         let Some(path) = SimdPath::from_name(&b.simd) else {
             bail!("--simd {}: expected auto, avx512, avx2 or baseline", b.simd);
@@ -177,6 +188,7 @@ fn bench_sim(b: SimBench) -> anyhow::Result<()> {
             "seconds": seconds,
             "steps_per_sec": b.steps as f64 / seconds,
             "simd": sim.simd_path().name(),
+            "figure": style.name(),
             "physics_hz": sim.config().physics_hz,
             "period_s": b.period,
             "images": ["DepthPerspective", "Segmentation"],

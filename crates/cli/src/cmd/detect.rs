@@ -192,6 +192,8 @@ pub struct BenchDetectArgs {
     task: super::common::TaskArgs,
     #[command(flatten)]
     quality: super::bench_detect::QualityArgs,
+    #[command(flatten)]
+    placed: super::bench_placed::PlacedArgs,
 }
 
 /// `ground-truth` on a frame of the embedded hallway (takeoff, person in
@@ -238,6 +240,21 @@ pub fn bench(args: BenchDetectArgs) -> anyhow::Result<()> {
             let path =
                 skyfollow_detect::models::model_path(&skyfollow_detect::models::SSDLITE, Some(dir));
             cfg.detector.ssdlite.model = Some(path);
+        }
+        if args.placed.placed {
+            return super::bench_placed::run(
+                cfg,
+                &args.placed,
+                args.quality.seed,
+                args.quality.frames_dir.as_ref(),
+                args.json,
+            );
+        }
+        if args.placed.style()? != skyfollow_sim::figure::FigureStyle::Full {
+            bail!(
+                "--figure {}: only with --placed (the flown frames draw the full figure)",
+                args.placed.figure
+            );
         }
         return super::bench_detect::run(cfg, &args.quality, args.frames, args.json);
     }

@@ -2,6 +2,7 @@
 pub mod bench;
 pub mod bench_airsim;
 pub mod bench_detect;
+pub mod bench_placed;
 pub mod bench_train;
 pub mod common;
 pub mod config;
