@@ -212,8 +212,22 @@ impl Camera {
         let mut rects = [PixelRect::EMPTY; PARTS];
         let mut rect = PixelRect::EMPTY;
         for (r, p) in rects.iter_mut().zip(&figure.parts) {
-            let (c, radius) = p.prim.bounds();
-            *r = self.sphere_rect(c, radius);
+            // A round cone lies in the hull of its end spheres, whose screen
+            // box is the union of theirs (far tighter than a bounding sphere
+            // for a long limb).
+            *r = match p.prim {
+                crate::figure::Prim::Cone { a, b, ra, rb }
+                    if !self.sphere_rect(a, ra).is_empty()
+                        && !self.sphere_rect(b, rb).is_empty() =>
+                {
+                    self.sphere_rect(a, ra).union(self.sphere_rect(b, rb))
+                }
+                // An end behind the camera or off screen: the bounding sphere.
+                _ => {
+                    let (c, radius) = p.prim.bounds();
+                    self.sphere_rect(c, radius)
+                }
+            };
             rect = rect.union(*r);
         }
         let solid = rect;
