@@ -43,6 +43,13 @@ pub struct SimConfig {
     pub max_vertical_accel: f32,
     /// Largest yaw acceleration, degrees/s^2 (default 360).
     pub max_yaw_accel_deg: f32,
+    /// How the person is drawn in every image (depth, segmentation, Scene),
+    /// the ladder of docs/detectors.md: `capsules` (default: the figure the
+    /// shipped followers were trained on, traced by the SIMD caster),
+    /// `shape`, `gait`, `shading` or `full` (the human figure SSDLite finds
+    /// two to four times as often; cast per pixel, about 0.8x `bench sim`'s
+    /// speed at 84x84). Collisions use the capsules either way.
+    pub figure: crate::figure::FigureStyle,
 }
 
 impl Default for SimConfig {
@@ -62,6 +69,7 @@ impl Default for SimConfig {
             max_horizontal_accel: 4.0,
             max_vertical_accel: 3.0,
             max_yaw_accel_deg: 360.0,
+            figure: crate::figure::FigureStyle::Capsules,
         }
     }
 }

@@ -61,7 +61,7 @@ pub struct EmbeddedSim {
     /// touch it (conservative advancement: skips contact queries).
     world_margin: f32,
     person_margin: f32,
-    /// How the person is drawn in the images ([`FigureStyle::Full`] unless set).
+    /// How the person is drawn in the images (`sim.figure` unless set).
     figure_style: FigureStyle,
 }
 
@@ -93,7 +93,7 @@ impl EmbeddedSim {
             debt: 0.0,
             world_margin: 0.0,
             person_margin: 0.0,
-            figure_style: FigureStyle::Full,
+            figure_style: config.figure,
             world: Arc::new(world),
             source: None,
             world_seed: None,

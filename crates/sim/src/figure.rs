@@ -18,7 +18,8 @@ use glam::Vec3;
 
 /// How the person is drawn: the steps of the ladder in docs/detectors.md,
 /// each adding to the one before.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FigureStyle {
     /// The six capsules of [`crate::person::Person::body`] (the figure
     /// before issue 27), traced by the SIMD caster.
@@ -29,7 +30,8 @@ pub enum FigureStyle {
     Gait,
     /// And wrap-around light with a sky/ground ambient term and a contact shadow.
     Shading,
-    /// And 3x3 supersampling inside the person's screen box (the default).
+    /// And 3x3 supersampling inside the person's screen box (what SSDLite
+    /// sees best: docs/detectors.md).
     Full,
 }
 

@@ -12,6 +12,7 @@ fn sim(world: &str, size: usize) -> EmbeddedSim {
         SimConfig {
             width: size,
             height: size,
+            figure: FigureStyle::Full,
             ..SimConfig::default()
         },
     )
@@ -338,4 +339,19 @@ fn figure_stays_near_the_collision_body() {
     // The swinging shins and feet (knee flexion) and the hands (elbow
     // flexion) leave the straight capsules: measured 0.275 m at most.
     assert!(worst < 0.3, "figure {worst} m outside the collision body");
+}
+
+/// `sim.figure` reads from a config and defaults to the capsules (the
+/// shipped followers' figure); a bad name is refused with the choices.
+#[test]
+fn the_figure_is_a_config_key() {
+    let cfg: SimConfig = toml::from_str("figure = \"full\"").unwrap();
+    assert_eq!(cfg.figure, FigureStyle::Full);
+    assert_eq!(SimConfig::default().figure, FigureStyle::Capsules);
+    let err = toml::from_str::<SimConfig>("figure = \"mesh\"")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("mesh") && err.contains("capsules"), "{err}");
+    let s = EmbeddedSim::load("simple", SimConfig::default()).unwrap();
+    assert_eq!(s.figure_style(), FigureStyle::Capsules);
 }

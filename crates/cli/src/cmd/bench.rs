@@ -86,9 +86,9 @@ pub struct SimBench {
     /// Control period: how long each command is held, seconds.
     #[arg(long, default_value_t = 0.25)]
     pub period: f32,
-    /// How the person is drawn: capsules (before issue 27), shape, gait,
-    /// shading or full (the default).
-    #[arg(long, default_value = "full")]
+    /// How the person is drawn: capsules (the default, as `sim.figure`'s),
+    /// shape, gait, shading or full.
+    #[arg(long, default_value = "capsules")]
     pub figure: String,
     /// Print one JSON object.
     #[arg(long)]

@@ -250,12 +250,8 @@ pub fn bench(args: BenchDetectArgs) -> anyhow::Result<()> {
                 args.json,
             );
         }
-        if args.placed.style()? != skyfollow_sim::figure::FigureStyle::Full {
-            bail!(
-                "--figure {}: only with --placed (the flown frames draw the full figure)",
-                args.placed.figure
-            );
-        }
+        // The flown frames draw the figure `--figure` names (default full).
+        cfg.sim.figure = args.placed.style()?;
         return super::bench_detect::run(cfg, &args.quality, args.frames, args.json);
     }
     let (scene, source): (Image<u8>, String) = match &args.image {
