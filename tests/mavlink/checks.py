@@ -1,7 +1,8 @@
-"""What both MAVLink checks share: a check that records failures, and a
-free loopback UDP port."""
+"""What both MAVLink checks share: a check that records failures, the
+verdict at the end, and a free loopback UDP port."""
 
 import socket
+import sys
 
 failures = []
 
@@ -11,6 +12,14 @@ def check(ok, what):
     print(("ok   " if ok else "FAIL ") + what, flush=True)
     if not ok:
         failures.append(what)
+
+
+def finish(what):
+    """Exits non-zero if any check failed, else says that all `what` checks passed."""
+    if failures:
+        print("%d checks failed" % len(failures))
+        sys.exit(1)
+    print("all %s checks passed" % what)
 
 
 def free_udp_port():

@@ -12,7 +12,6 @@ Usage: mavsdk_check.py --skyfollow BIN
 import argparse
 import math
 import subprocess
-import sys
 import time
 
 from mavsdk import Autopilot, ComponentType, Configuration, ConnectionResult, Mavsdk
@@ -20,7 +19,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-from checks import check, failures, free_udp_port
+from checks import check, finish, free_udp_port
 
 
 def wait_for(what, cond, timeout):
@@ -105,10 +104,7 @@ def main():
         serve.kill()
         serve.wait()
         mavsdk.destroy()
-    if failures:
-        print("%d checks failed" % len(failures))
-        sys.exit(1)
-    print("all MAVSDK checks passed")
+    finish("MAVSDK")
 
 
 if __name__ == "__main__":

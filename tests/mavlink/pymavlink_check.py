@@ -18,7 +18,6 @@ import math
 import os
 import socket
 import subprocess
-import sys
 import threading
 import time
 
@@ -30,7 +29,7 @@ from pymavlink.dialects.v10 import common as mav1  # noqa: E402
 PX4_OFFBOARD = 6
 PX4_AUTO, PX4_LOITER, PX4_TAKEOFF = 4, 3, 2
 VELOCITY_YAW_RATE_MASK = 0x05C7
-from checks import check, failures, free_udp_port  # noqa: E402
+from checks import check, finish, free_udp_port  # noqa: E402
 
 
 def start_serve(binary, mavlink, paused=False):
@@ -279,10 +278,7 @@ def main():
     args = ap.parse_args()
     part_a(args.skyfollow)
     part_b(args.skyfollow)
-    if failures:
-        print("%d checks failed" % len(failures))
-        sys.exit(1)
-    print("all pymavlink checks passed")
+    finish("pymavlink")
 
 
 if __name__ == "__main__":

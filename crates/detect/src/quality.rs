@@ -61,14 +61,16 @@ pub struct BandScore {
 }
 
 impl BandScore {
-    fn new(band: String) -> Self {
+    /// An empty score named `band`.
+    pub fn new(band: String) -> Self {
         Self {
             band,
             ..Default::default()
         }
     }
 
-    fn add(&mut self, m: &FrameMatch) {
+    /// Counts one frame.
+    pub fn add(&mut self, m: &FrameMatch) {
         self.frames += 1;
         self.persons += m.person as usize;
         self.true_positives += m.iou.is_some() as usize;
@@ -84,6 +86,29 @@ impl BandScore {
             self.empty_frames += 1;
             self.empty_with_box += (m.false_positives > 0) as usize;
         }
+        self.rates();
+    }
+
+    /// Adds `other`'s frames to these (a band's cells into the band).
+    pub fn merge(&mut self, other: &BandScore) {
+        self.frames += other.frames;
+        self.persons += other.persons;
+        self.true_positives += other.true_positives;
+        self.false_positives += other.false_positives;
+        self.iou_sum += other.iou_sum;
+        self.best_iou_sum += other.best_iou_sum;
+        self.edge_sq_sum += other.edge_sq_sum;
+        self.empty_frames += other.empty_frames;
+        self.empty_with_box += other.empty_with_box;
+        self.rates();
+    }
+
+    /// Wilson's 95% interval of the recall.
+    pub fn recall_wilson95(&self) -> Option<(f64, f64)> {
+        wilson(self.true_positives, self.persons)
+    }
+
+    fn rates(&mut self) {
         let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
         self.recall = ratio(self.true_positives, self.persons);
         self.precision = ratio(
@@ -97,6 +122,19 @@ impl BandScore {
             .then(|| (self.edge_sq_sum / (4 * self.true_positives) as f64).sqrt());
         self.false_positive_rate = ratio(self.empty_with_box, self.empty_frames);
     }
+}
+
+/// Wilson score interval (95 %) of `k` successes in `n`; `None` when `n` is 0.
+pub fn wilson(k: usize, n: usize) -> Option<(f64, f64)> {
+    if n == 0 {
+        return None;
+    }
+    let (k, n, z) = (k as f64, n as f64, 1.96f64);
+    let p = k / n;
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
+    Some(((c - h).max(0.0), (c + h).min(1.0)))
 }
 
 /// How one frame's detections matched its ground truth.
@@ -211,6 +249,20 @@ impl Tally {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wilson_interval_matches_known_values() {
+        // 8 of 10: [0.490, 0.943] (Wilson 1927, z = 1.96).
+        let (lo, hi) = wilson(8, 10).unwrap();
+        assert!(
+            (lo - 0.4902).abs() < 1e-3 && (hi - 0.9433).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        let (lo, hi) = wilson(0, 200).unwrap();
+        assert_eq!(lo, 0.0);
+        assert!((hi - 0.0188).abs() < 1e-3, "{hi}");
+        assert!(wilson(0, 0).is_none());
+    }
 
     fn det(score: f32, bbox: [f32; 4]) -> Detection {
         Detection {

@@ -156,6 +156,16 @@ fn has(events: &[String], what: &str) -> bool {
     events.iter().any(|e| e.contains(what))
 }
 
+/// A flight of 10 hovering steps that must end before take-off: the vehicle
+/// never armed and got no setpoint (asserted here), whatever the refusal.
+fn stay_on_the_ground(r: &mut Rig, cfg: FlyConfig, arm: bool) -> (FlightOutcome, VehicleStatus) {
+    let flight = r.flight(r.camera(), cfg, arm);
+    let (o, _) = fly(flight, detector(), 10, |_| Constant(0));
+    let s = r.status();
+    assert!(!s.armed && s.setpoints == 0, "{s:#?}");
+    (o, s)
+}
+
 #[test]
 fn a_flight_enters_offboard_follows_and_lands() {
     let mut r = rig(px4(), None);
@@ -182,11 +192,8 @@ fn without_arm_flag_fly_does_not_arm() {
         arm_wait_s: 1.0,
         ..FlyConfig::default()
     };
-    let flight = r.flight(r.camera(), cfg, false);
-    let (o, _) = fly(flight, detector(), 10, |_| Constant(0));
+    let (o, _) = stay_on_the_ground(&mut r, cfg, false);
     assert_eq!(o.end, FlightEnd::Failsafe(Fault::NotArmed));
-    let s = r.status();
-    assert!(!s.armed && s.setpoints == 0, "{s:#?}");
 }
 
 #[test]
@@ -203,11 +210,8 @@ fn without_a_position_estimate_fly_does_not_arm() {
         connect_timeout_s: 2.0,
         ..FlyConfig::default()
     };
-    let flight = r.flight(r.camera(), cfg, true);
-    let (o, _) = fly(flight, detector(), 10, |_| Constant(0));
+    let (o, _) = stay_on_the_ground(&mut r, cfg, true);
     assert_eq!(o.end, FlightEnd::Failsafe(Fault::NoPosition));
-    let s = r.status();
-    assert!(!s.armed && s.setpoints == 0, "{s:#?}");
 }
 
 #[test]
@@ -219,8 +223,7 @@ fn arming_denied_ends_on_the_ground() {
         },
         None,
     );
-    let flight = r.flight(r.camera(), FlyConfig::default(), true);
-    let (o, _) = fly(flight, detector(), 10, |_| Constant(0));
+    let (o, s) = stay_on_the_ground(&mut r, FlyConfig::default(), true);
     match &o.end {
         FlightEnd::Failsafe(Fault::Refused { command, result }) => {
             assert!(
@@ -230,8 +233,6 @@ fn arming_denied_ends_on_the_ground() {
         }
         other => panic!("{other:?}"),
     }
-    let s = r.status();
-    assert!(!s.armed && s.setpoints == 0, "{s:#?}");
     assert!(has(&s.events, "arming denied"), "{:#?}", s.events);
 }
 

@@ -14,7 +14,7 @@ use anyhow::{bail, Context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
-use skyfollow_detect::quality::{match_frame, FrameMatch};
+use skyfollow_detect::quality::{match_frame, wilson, BandScore, FrameMatch};
 use skyfollow_sim::figure::FigureStyle;
 use skyfollow_sim::{EmbeddedSim, Frame, ImageType, Pose, Simulator};
 use skyfollow_task::detector::Detector;
@@ -32,59 +32,38 @@ const FACINGS: [(&str, f32, f32); 3] = [
     ("back", std::f32::consts::PI, 0.5236),
 ];
 
-/// Wilson score interval (95 %) of `k` successes in `n`.
-pub fn wilson(k: usize, n: usize) -> Option<(f64, f64)> {
-    if n == 0 {
-        return None;
-    }
-    let (k, n, z) = (k as f64, n as f64, 1.96f64);
-    let p = k / n;
-    let d = 1.0 + z * z / n;
-    let c = (p + z * z / (2.0 * n)) / d;
-    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
-    Some(((c - h).max(0.0), (c + h).min(1.0)))
-}
-
+/// One cell's scores, and the draws it skipped.
 #[derive(Default, Clone)]
 struct Cell {
-    frames: usize,
-    persons: usize,
-    tp: usize,
-    fp: usize,
-    iou_sum: f64,
+    score: BandScore,
     /// Draws that found no clear place, or whose frame showed no person.
     skipped: usize,
 }
 
 impl Cell {
     fn add(&mut self, m: &FrameMatch) {
-        self.frames += 1;
-        self.persons += m.person as usize;
-        self.tp += m.iou.is_some() as usize;
-        self.fp += m.false_positives;
-        self.iou_sum += m.iou.unwrap_or(0.0) as f64;
+        self.score.add(m);
     }
     fn merge(&mut self, o: &Cell) {
-        self.frames += o.frames;
-        self.persons += o.persons;
-        self.tp += o.tp;
-        self.fp += o.fp;
-        self.iou_sum += o.iou_sum;
+        self.score.merge(&o.score);
         self.skipped += o.skipped;
     }
+    fn frames(&self) -> usize {
+        self.score.frames
+    }
     fn json(&self, band: &str, facing: &str) -> Value {
-        let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+        let s = &self.score;
         json!({
             "band": band,
             "facing": facing,
-            "frames": self.frames,
-            "persons": self.persons,
-            "true_positives": self.tp,
-            "false_positives": self.fp,
-            "recall": ratio(self.tp, self.persons),
-            "recall_wilson95": wilson(self.tp, self.persons).map(|(a, b)| [a, b]),
-            "precision": ratio(self.tp, self.tp + self.fp),
-            "mean_iou": (self.tp > 0).then(|| self.iou_sum / self.tp as f64),
+            "frames": s.frames,
+            "persons": s.persons,
+            "true_positives": s.true_positives,
+            "false_positives": s.false_positives,
+            "recall": s.recall,
+            "recall_wilson95": s.recall_wilson95().map(|(a, b)| [a, b]),
+            "precision": s.precision,
+            "mean_iou": s.mean_iou,
             "skipped": self.skipped,
         })
     }
@@ -255,7 +234,7 @@ pub fn run(
         for f in 0..FACINGS.len() {
             let mut n = 0u64;
             let cell = &mut cells[b][f];
-            while cell.frames < a.cell_frames {
+            while cell.frames() < a.cell_frames {
                 let seed = hash(first_seed, (b * 8 + f) as u64, n);
                 n += 1;
                 if n > 20 * a.cell_frames as u64 {
@@ -265,8 +244,8 @@ pub fn run(
                     cell.skipped += 1;
                     continue;
                 };
-                let name = (cell.frames < 4)
-                    .then(|| format!("{}-{}-{}", band_name(band), FACINGS[f].0, cell.frames));
+                let name = (cell.frames() < 4)
+                    .then(|| format!("{}-{}-{}", band_name(band), FACINGS[f].0, cell.frames()));
                 let (_, m) = shoot(&mut sim, &mut detector, pose, name)?;
                 if !m.person {
                     // Hidden (an obstacle the floor plan test missed): not a cell frame.
@@ -281,7 +260,7 @@ pub fn run(
     let mut empty = Cell::default();
     let mut empty_with_box = 0usize;
     let mut n = 0u64;
-    while empty.frames < a.empty_frames && n < 20 * a.empty_frames.max(1) as u64 {
+    while empty.frames() < a.empty_frames && n < 20 * a.empty_frames.max(1) as u64 {
         let seed = hash(first_seed ^ 0xe3, 99, n);
         n += 1;
         let band = bands[(n as usize) % bands.len()];
@@ -290,7 +269,7 @@ pub fn run(
             continue;
         };
         pose.yaw += std::f32::consts::PI;
-        let name = (empty.frames < 4).then(|| format!("empty-{}", empty.frames));
+        let name = (empty.frames() < 4).then(|| format!("empty-{}", empty.frames()));
         let (_, m) = shoot(&mut sim, &mut detector, pose, name)?;
         if m.person {
             empty.skipped += 1;
@@ -319,7 +298,10 @@ pub fn run(
         json!({"median": v.get(n / 2), "mean": v.iter().sum::<f64>() / n as f64})
     };
     // Precision within the bands counts the empty frames' boxes too.
-    let (tp, fp) = (within.tp, within.fp + empty.fp);
+    let (tp, fp) = (
+        within.score.true_positives,
+        within.score.false_positives + empty.score.false_positives,
+    );
     let result = json!({
         "bench": "detect-placed",
         "world": cfg.world,
@@ -333,9 +315,9 @@ pub fn run(
         "bands": by_band.iter().zip(&bands).map(|(c, &b)| c.json(&band_name(b), "all")).collect::<Vec<_>>(),
         "facings": by_facing.iter().zip(FACINGS).map(|(c, f)| c.json("all", f.0)).collect::<Vec<_>>(),
         "within": within.json(&band_name((bands[0].0, bands[bands.len() - 1].1)), "all"),
-        "empty": {"frames": empty.frames, "frames_with_box": empty_with_box,
-                  "false_positives": empty.fp,
-                  "rate_wilson95": wilson(empty_with_box, empty.frames).map(|(a, b)| [a, b])},
+        "empty": {"frames": empty.frames(), "frames_with_box": empty_with_box,
+                  "false_positives": empty.score.false_positives,
+                  "rate_wilson95": wilson(empty_with_box, empty.frames()).map(|(a, b)| [a, b])},
         "precision_with_empty": (tp + fp > 0).then(|| tp as f64 / (tp + fp) as f64),
         "render_ms": stats(&mut render_ms),
         "detect_ms": stats(&mut detect_ms),
@@ -347,23 +329,4 @@ pub fn run(
         println!("{}", serde_json::to_string_pretty(&result)?);
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::wilson;
-
-    #[test]
-    fn wilson_interval_matches_known_values() {
-        // 8 of 10: [0.490, 0.943] (Wilson 1927, z = 1.96).
-        let (lo, hi) = wilson(8, 10).unwrap();
-        assert!(
-            (lo - 0.4902).abs() < 1e-3 && (hi - 0.9433).abs() < 1e-3,
-            "{lo} {hi}"
-        );
-        let (lo, hi) = wilson(0, 200).unwrap();
-        assert_eq!(lo, 0.0);
-        assert!((hi - 0.0188).abs() < 1e-3, "{hi}");
-        assert!(wilson(0, 0).is_none());
-    }
 }
