@@ -4,12 +4,12 @@
 # folder), or is larger than 2 MB: results are configs, metrics.csv,
 # evals.csv, summaries, per-world rows and plots; the shipped followers in
 # models/ are the only weights in git (issue 29).
-# The exceptions, each named with why:
-#   fuzz/corpus/checkpoint/        the checkpoint fuzz target's seed files (a few kB each)
+# No exceptions: the fuzz targets that read weights generate their seeds at
+# run time (scripts/fuzz.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 limit=$((2 * 1024 * 1024))
-allowed='^(models/|fuzz/corpus/checkpoint/)'
+allowed='^models/'
 bad=0
 while IFS= read -r -d '' f; do
     [[ -f "$f" ]] || continue
@@ -27,4 +27,4 @@ if ((bad)); then
     echo "commit configs, metrics and plots instead; weights belong in runs/ (ignored) or models/" >&2
     exit 1
 fi
-echo "tracked files: no weights outside models/, none over 2 MB (exceptions in $0)"
+echo "tracked files: no weights outside models/, none over 2 MB"

@@ -4,23 +4,13 @@
 # - world, run_config: the shipped worlds/*.toml and configs/*.toml;
 # - rpc_server, rpc_client: traffic between AirSimClient and `skyfollow
 #   serve`, captured by an ignored test in crates/airsim;
-# - policy, checkpoint: files saved by a tiny agent, written by the harnesses
-#   themselves when FUZZ_WRITE_SEEDS is set.
+# (policy and checkpoint have no committed seeds: their harnesses write them
+# from a tiny agent when FUZZ_WRITE_SEEDS is set, which scripts/fuzz.sh does
+# before each run, so no weights are tracked.)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 cp worlds/*.toml fuzz/corpus/world/
 cp configs/*.toml fuzz/corpus/run_config/
 cargo test -q -p skyfollow-airsim capture_fuzz_seeds -- --ignored
-cd fuzz
-export RUSTC_BOOTSTRAP=1
-cargo fuzz build -s none policy
-cargo fuzz build -s none checkpoint
-bin="target/x86_64-unknown-linux-gnu/release"
-input="$(mktemp)"
-# Selector 1 (online.safetensors) makes the checkpoint harness load the rest.
-printf '\001' >"$input"
-FUZZ_WRITE_SEEDS=corpus/policy "$bin/policy" "$input"
-FUZZ_WRITE_SEEDS=corpus/checkpoint "$bin/checkpoint" "$input"
-rm -f "$input"
-du -sh corpus
+du -sh fuzz/corpus

@@ -16,7 +16,8 @@
 # changes it: on a loaded machine a fast input can wait over 1 s for a
 # core), one allocation
 # over 1 GiB or a process over 2 GiB is a crash. The committed seeds are
-# fuzz/corpus/TARGET/ (read, never written); what the run finds goes to
+# fuzz/corpus/TARGET/ (read, never written; policy and checkpoint generate
+# theirs, below); what the run finds goes to
 # fuzz/work/TARGET/ and crashes to fuzz/artifacts/TARGET/ (both ignored by
 # git). Exits non-zero on a crash, hang or limit hit, and prints the input's
 # path: turn it into a regression test in the owning crate.
@@ -51,7 +52,24 @@ keep_going=()
 if [[ "${FUZZ_KEEP_GOING:-}" == 1 ]]; then
     keep_going=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
 fi
-# The first corpus directory receives new inputs; the seeds come second.
-cargo fuzz run -s none "$target" "$work" "corpus/$target" -- \
+# The committed seeds (text: worlds, configs, RPC traffic) are in
+# corpus/TARGET; the targets that read weights (policy, checkpoint) write
+# theirs from a tiny agent when FUZZ_WRITE_SEEDS is set, on the first input,
+# so no weights are tracked: generate them into work/TARGET-seeds (ignored).
+seeds=()
+[[ -d "corpus/$target" ]] && seeds+=("corpus/$target")
+if grep -q FUZZ_WRITE_SEEDS "fuzz_targets/$target.rs"; then
+    generated="$root/fuzz/work/$target-seeds"
+    mkdir -p "$generated"
+    first="$(mktemp)"
+    # Selector 1 (online.safetensors) makes the checkpoint harness load the rest.
+    printf '\001' >"$first"
+    FUZZ_WRITE_SEEDS="$generated" \
+        "target/$(rustc -vV | sed -n 's/^host: //p')/release/$target" "$first" >/dev/null 2>&1
+    rm -f "$first"
+    seeds+=("$generated")
+fi
+# The first corpus directory receives new inputs; the seeds come after it.
+cargo fuzz run -s none "$target" "$work" "${seeds[@]}" -- \
     -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-1}" -rss_limit_mb=2048 -malloc_limit_mb=1024 \
     -print_final_stats=1 "${keep_going[@]}"

@@ -72,7 +72,7 @@ fn base() -> &'static HashMap<String, Vec<u8>> {
     })
 }
 
-/// Writes one seed per file (`FUZZ_WRITE_SEEDS=DIR`, see scripts/fuzz-seeds.sh):
+/// Writes one seed per file (`FUZZ_WRITE_SEEDS=DIR`, which scripts/fuzz.sh sets before each run):
 /// the selector byte, then the file; the networks and the optimizer cut to
 /// their header and 1 kB of data (whole, they are 0.5 to 1 MB each).
 fn write_seeds(dir: &Path, files: &HashMap<String, Vec<u8>>) {

@@ -35,7 +35,7 @@ fn file_from_header(header: &[u8]) -> Vec<u8> {
     file
 }
 
-/// Writes the seeds (`FUZZ_WRITE_SEEDS=DIR`, see scripts/fuzz-seeds.sh): a
+/// Writes the seeds (`FUZZ_WRITE_SEEDS=DIR`, which scripts/fuzz.sh sets before each run): a
 /// real policy of a tiny agent (1x36x36 observations, 3 actions) as its
 /// header alone (odd first byte) and cut to its header and 1 kB of data
 /// (even first byte).
