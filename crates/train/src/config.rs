@@ -389,6 +389,21 @@ mod tests {
     fn documented_defaults_equal_the_code_defaults() {
         let parsed = RunConfig::from_toml(DEFAULTS_TOML, "configs/defaults.toml").unwrap();
         assert_eq!(parsed, RunConfig::default());
+        // Every key is written down, not only those whose value would differ.
+        fn keys(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
+            if let toml::Value::Table(t) = v {
+                for (k, v) in t {
+                    let key = format!("{prefix}{k}");
+                    keys(&format!("{key}."), v, out);
+                    out.push(key);
+                }
+            }
+        }
+        let (mut code, mut file) = (Vec::new(), Vec::new());
+        keys("", &toml::Value::try_from(RunConfig::default()).unwrap(), &mut code);
+        keys("", &DEFAULTS_TOML.parse::<toml::Value>().unwrap(), &mut file);
+        let missing: Vec<&String> = code.iter().filter(|k| !file.contains(k)).collect();
+        assert!(missing.is_empty(), "keys not in configs/defaults.toml: {missing:?}");
     }
 
     #[test]
