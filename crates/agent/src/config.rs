@@ -59,6 +59,14 @@ pub struct AgentConfig {
     /// margin, as Learning by Cheating labels every branch). In the
     /// teacher's cost units; `0` (default) keeps DQfD's constant margin.
     pub imitation_cost_scale: f64,
+    /// Soft targets instead of the margin: at `T > 0` the imitation term is
+    /// the cross-entropy `-sum_a t_a log softmax(Q(s))_a` to the target
+    /// `t = softmax(-m / T)` of the margins `m` above (`m_label = 0`), so
+    /// near-equal actions share the target and every action gets a
+    /// gradient, not only the teacher's and the worst violator. In the
+    /// margins' units (`imitation_margin` is the largest). `0` (default):
+    /// DQfD's margin term.
+    pub imitation_temperature: f64,
     /// Left-right mirror augmentation: each sampled transition is, with
     /// this probability, learned as its mirror image (every frame of s and
     /// s' flipped left-right, its action and labels swapped with their
@@ -107,6 +115,7 @@ impl Default for AgentConfig {
             imitation_weight: 0.0,
             imitation_margin: 0.8,
             imitation_cost_scale: 0.0,
+            imitation_temperature: 0.0,
             mirror_probability: 0.0,
             exploration: ExplorationConfig::default(),
             save_replay: false,
@@ -306,6 +315,7 @@ impl AgentConfig {
             ("imitation_weight", self.imitation_weight),
             ("imitation_margin", self.imitation_margin),
             ("imitation_cost_scale", self.imitation_cost_scale),
+            ("imitation_temperature", self.imitation_temperature),
             ("td_weight", self.td_weight),
         ] {
             if !(v >= 0.0 && v.is_finite()) {

@@ -93,6 +93,69 @@ pub fn margin_term(q: &[f32], label: usize, margins: Option<&[f32]>, margin: f32
     (lifted(a_star) - q[label], a_star)
 }
 
+/// How the imitation term scores a sample ([`crate::AgentConfig`]'s
+/// `imitation_margin` and `imitation_temperature`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Imitation {
+    /// The margin on every other action when a sample has no margins row.
+    pub margin: f32,
+    /// `0`: DQfD's margin term ([`margin_term`]); `T > 0`: cross-entropy to
+    /// the soft target `softmax(-m / T)` ([`soft_term`]).
+    pub temperature: f32,
+}
+
+impl Imitation {
+    /// One sample's term: its value, and its gradient in `q` added into
+    /// `grad` times `scale`. Both learners call this, so the fused one's
+    /// loss and gradients stay candle's.
+    pub fn term(
+        &self,
+        q: &[f32],
+        label: usize,
+        margins: Option<&[f32]>,
+        scale: f32,
+        grad: &mut [f32],
+    ) -> f32 {
+        if self.temperature > 0.0 {
+            return soft_term(q, label, margins, self.margin, self.temperature, scale, grad);
+        }
+        let (j, a_star) = margin_term(q, label, margins, self.margin);
+        grad[a_star] += scale;
+        grad[label] -= scale;
+        j
+    }
+}
+
+/// The soft-target imitation term of one sample: the cross-entropy
+/// `logsumexp(q) - sum_a t_a q_a` of `softmax(q)` to `t = softmax(-m / T)`
+/// (`m` as in [`margin_term`], `m_label = 0`). Adds its gradient
+/// `softmax(q) - t`, times `scale`, into `grad`; returns its value.
+pub fn soft_term(
+    q: &[f32],
+    label: usize,
+    margins: Option<&[f32]>,
+    margin: f32,
+    temperature: f32,
+    scale: f32,
+    grad: &mut [f32],
+) -> f32 {
+    let m = |a: usize| match margins {
+        _ if a == label => 0.0,
+        Some(row) => row[a],
+        None => margin,
+    };
+    let q_max = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let z: f32 = q.iter().map(|&x| (x - q_max).exp()).sum();
+    let t_sum: f32 = (0..q.len()).map(|a| (-m(a) / temperature).exp()).sum();
+    let mut j = q_max + z.ln();
+    for (a, g) in grad.iter_mut().enumerate() {
+        let t = (-m(a) / temperature).exp() / t_sum;
+        j -= t * q[a];
+        *g += scale * ((q[a] - q_max).exp() / z - t);
+    }
+    j
+}
+
 /// Sample `i`'s row of per-action margins in `batch`, if it has one.
 pub(crate) fn margins_of(batch: &Batch, i: usize, n_actions: usize) -> Option<&[f32]> {
     let row = batch.margins.get(i * n_actions..(i + 1) * n_actions)?;
@@ -169,7 +232,7 @@ pub struct Learner {
     td_weight: f64,
     max_grad_norm: f64,
     imitation_weight: f64,
-    imitation_margin: f64,
+    imitation: Imitation,
     tau: Option<f64>,
 }
 
@@ -227,7 +290,10 @@ impl Learner {
             td_weight: cfg.td_weight,
             max_grad_norm: cfg.max_grad_norm,
             imitation_weight: cfg.imitation_weight,
-            imitation_margin: cfg.imitation_margin,
+            imitation: Imitation {
+                margin: cfg.imitation_margin as f32,
+                temperature: cfg.imitation_temperature as f32,
+            },
             tau,
         })
     }
@@ -278,7 +344,7 @@ impl Learner {
             td_weight: self.td_weight as f32,
             max_grad_norm: self.max_grad_norm,
             imitation_weight: self.imitation_weight as f32,
-            imitation_margin: self.imitation_margin as f32,
+            imitation: self.imitation,
         }
     }
 
@@ -375,32 +441,29 @@ impl Learner {
         let mut loss = (td * self.td_weight)?;
         let labelled = batch.labels.iter().any(|&l| l != NO_LABEL);
         if self.imitation_weight > 0.0 && labelled {
-            // The term is linear in Q given a*: sum(q * coef) plus the margins.
+            // The term as its first-order expansion at the current Q:
+            // sum(q * coef), coef its gradient (held constant), plus the
+            // constant that makes the value right. Exact for the margin
+            // term (linear in Q given a*); for soft targets the value and
+            // the gradient are right, which is all a step uses.
             let qh = host(&q)?;
             let scale = (self.imitation_weight / b as f64) as f32;
             let mut coef = vec![0.0f32; b * n];
-            let mut margins = 0.0f32;
+            let mut constant = 0.0f32;
             for (i, &l) in batch.labels.iter().enumerate() {
                 if l == NO_LABEL {
                     continue;
                 }
-                let l = l as usize;
                 let row = &qh[i * n..(i + 1) * n];
-                let (j, a_star) = margin_term(
-                    row,
-                    l,
-                    margins_of(batch, i, n),
-                    self.imitation_margin as f32,
-                );
-                if a_star != l {
-                    coef[i * n + a_star] += scale;
-                    coef[i * n + l] -= scale;
-                    // The term's constant part: its value less `q_a* - q_label`.
-                    margins += scale * (j - (row[a_star] - row[l]));
-                }
+                let grad = &mut coef[i * n..(i + 1) * n];
+                let j = self
+                    .imitation
+                    .term(row, l as usize, margins_of(batch, i, n), scale, grad);
+                let linear: f32 = grad.iter().zip(row).map(|(g, q)| g * q).sum();
+                constant += scale * j - linear;
             }
             let coef = Tensor::from_slice(&coef, (b, n), &dev)?;
-            let term = ((&q * &coef)?.sum_all()? + margins as f64)?;
+            let term = ((&q * &coef)?.sum_all()? + constant as f64)?;
             loss = (loss + term)?;
         }
         Ok((loss, q_sa, y))

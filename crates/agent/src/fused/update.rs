@@ -7,7 +7,7 @@ use crate::fused::layout::NetLayout;
 use crate::fused::net::{
     backward, conv1_forward, forward, forward_rest, grow, Acts, Grads, Scratch,
 };
-use crate::learner::{check_labels, double_dqn_targets, margin_term, margins_of, UpdateStats};
+use crate::learner::{check_labels, double_dqn_targets, margins_of, Imitation, UpdateStats};
 use crate::qnet::HIDDEN;
 use crate::replay::Batch;
 use crate::replay::NO_LABEL;
@@ -22,9 +22,9 @@ pub struct UpdateParams {
     /// The TD loss's weight ([`crate::AgentConfig::td_weight`]).
     pub td_weight: f32,
     pub max_grad_norm: f64,
-    /// The imitation term's weight (0: off) and margin ([`crate::learner::margin_term`]).
+    /// The imitation term's weight (0: off) and kind ([`Imitation`]).
     pub imitation_weight: f32,
-    pub imitation_margin: f32,
+    pub imitation: Imitation,
 }
 
 /// Buffers of a batch-`B` update, allocated once.
@@ -211,12 +211,12 @@ impl FusedLearner {
                 if l == NO_LABEL {
                     continue;
                 }
-                let l = l as usize;
                 let q = &w.s.q[i * n..(i + 1) * n];
-                let (j, a_star) = margin_term(q, l, margins_of(batch, i, n), hp.imitation_margin);
+                let grad = &mut dq[i * n..(i + 1) * n];
+                let j = hp
+                    .imitation
+                    .term(q, l as usize, margins_of(batch, i, n), scale, grad);
                 loss += hp.imitation_weight * j;
-                dq[i * n + a_star] += scale;
-                dq[i * n + l] -= scale;
             }
         }
         backward(

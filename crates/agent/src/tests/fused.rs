@@ -188,6 +188,36 @@ fn fused_dense_margins_match_candle() {
     }
 }
 
+/// Soft targets (`imitation_temperature > 0`) on dense and constant
+/// margins and an unlabelled sample, beside the TD loss: the fused
+/// learner's loss and gradients equal candle's. (Alone the term gives the
+/// dueling head's value stream no gradient, exactly: the cross-entropy
+/// does not change when every Q moves by the same amount. Both learners
+/// then hold rounding noise there, which no tolerance compares.)
+#[test]
+fn fused_soft_targets_match_candle() {
+    use crate::replay::NO_LABEL;
+    let quick = shape(4, 42, 42);
+    let labels = [2, 0, NO_LABEL, 3];
+    let nan = f32::NAN;
+    #[rustfmt::skip]
+    let margins = [
+        0.8, 0.0, 0.0, 0.3,
+        nan, nan, nan, nan,
+        nan, nan, nan, nan,
+        0.1, 0.8, 0.5, 0.0,
+    ];
+    for td_weight in [0.5, 1.0] {
+        let cfg = AgentConfig {
+            imitation_weight: 1.5,
+            imitation_temperature: 0.1,
+            td_weight,
+            ..EXACT.clone()
+        };
+        check_gradients_with(&cfg, quick, 4, labels.len(), 16, &labels, &margins);
+    }
+}
+
 /// Updates on a fixed batch with a strong imitation term make each
 /// labelled observation's greedy action its label, on both learners.
 #[test]

@@ -170,3 +170,33 @@ fn soft_and_hard_target_updates() {
         assert_eq!(last(&l, Net::Target), online, "{kind:?}");
     }
 }
+
+/// The soft-target term: its gradient is the finite difference of its
+/// value, and it vanishes where softmax(q) is the target softmax(-m / T).
+#[test]
+fn soft_term_value_and_gradient() {
+    use crate::learner::soft_term;
+    let q = [0.3f32, -1.2, 0.9, 0.1];
+    let margins = [0.5f32, 0.8, 0.0, 0.2];
+    let (label, t) = (2, 0.25);
+    let value = |q: &[f32]| soft_term(q, label, Some(&margins), 0.8, t, 1.0, &mut [0.0; 4]);
+    let mut grad = [0.0f32; 4];
+    let j = soft_term(&q, label, Some(&margins), 0.8, t, 2.0, &mut grad);
+    assert!((j - value(&q)).abs() < 1e-6);
+    for a in 0..4 {
+        let (mut up, mut down) = (q, q);
+        up[a] += 1e-2;
+        down[a] -= 1e-2;
+        let fd = (value(&up) - value(&down)) / 2e-2;
+        assert!((grad[a] / 2.0 - fd).abs() < 1e-3, "action {a}: {} vs {fd}", grad[a] / 2.0);
+    }
+    // Logits equal to -m / T (up to a constant): the minimum, zero gradient.
+    let matched = margins.map(|m| 3.0 - m / t);
+    let mut g = [0.0f32; 4];
+    soft_term(&matched, label, Some(&margins), 0.8, t, 1.0, &mut g);
+    assert!(g.iter().all(|g| g.abs() < 1e-6), "{g:?}");
+    // No margins row: the constant margin on every other action.
+    let mut g = [0.0f32; 4];
+    soft_term(&[0.0; 4], 1, None, 0.8, 0.1, 1.0, &mut g);
+    assert!(g[1] < 0.0 && [0, 2, 3].iter().all(|&a| g[a] > 0.0), "{g:?}");
+}
