@@ -78,7 +78,11 @@ def main():
     ap.add_argument("--by-layout", action="store_true", help="also a table per layout")
     ap.add_argument("--names", default="", help="policy=short,... renames for the table")
     a = ap.parse_args()
-    rename = dict(kv.split("=", 1) for kv in a.names.split(",") if kv)
+    pairs = [kv for kv in a.names.split(",") if kv]
+    bad = [kv for kv in pairs if "=" not in kv]
+    if bad:
+        ap.error(f"--names {a.names!r}: {bad[0]!r} is not POLICY=SHORT (expected e.g. planner=teacher,runs/x/best.safetensors=student)")
+    rename = dict(kv.split("=", 1) for kv in pairs)
     rows = []
     for path in a.csv:
         with open(path, newline="") as f:

@@ -15,3 +15,13 @@ $bin eval --policy planner $C --set "task.actions=$a16" --world generated \
     --world-seeds 100000..100100 --seed 1000 --per-world $out/a16.csv
 $bin eval --policy planner $C --set "task.actions=$a11" --world generated \
     --world-seeds 100000..100100 --seed 1000 --per-world $out/a11.csv
+# The 17 actions with a larger cost of flying outside the camera's view
+# (the recipe's teacher has w_blind = 2); Simple and the Hallway for 3.
+for w in 3 4; do
+    $bin eval --policy planner $C --set planner.w_blind=$w --world generated \
+        --world-seeds 100000..100100 --seed 1000 --per-world $out/wblind$w.csv
+done
+for world in simple hallway; do
+    $bin eval --policy planner $C --set planner.w_blind=3.0 --world $world \
+        --seed 1000 --episodes 20 --per-world $out/wblind3-$world.csv
+done
