@@ -112,7 +112,8 @@ fuzz_target!(|data: &[u8]| {
         let len = |name: &str| -> Option<u64> {
             (name == "events.out.tfevents.1.skyfollow" || name.ends_with(".csv")).then_some(10)
         };
-        let _ = TrainerState::from_json(rest, &PathBuf::from("ckpt/trainer.json"), ACTIONS, 100, len);
+        let _ =
+            TrainerState::from_json(rest, &PathBuf::from("ckpt/trainer.json"), ACTIONS, 100, len);
     } else {
         let mut a = agent();
         if a.load_checkpoint_from(dir, read).is_ok() {
@@ -120,7 +121,8 @@ fuzz_target!(|data: &[u8]| {
             // loads must be one the agent can go on from.
             let frame = vec![9u8; SHAPE.frame_len()];
             let (action, _) = a.act(&frame, 6).expect("acts");
-            a.observe_step(action, 0.0, &frame, false, false).expect("stores");
+            a.observe_step(action, 0.0, &frame, false, false)
+                .expect("stores");
             a.train_step(8).expect("learns");
         }
     }

@@ -85,6 +85,8 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let obs = vec![128u8; shape.len()];
-    let q = policy.q_values(&obs).expect("the observation has the policy's shape");
+    let q = policy
+        .q_values(&obs)
+        .expect("the observation has the policy's shape");
     assert_eq!(q.len(), n_actions);
 });

@@ -117,7 +117,15 @@ impl Imitation {
         grad: &mut [f32],
     ) -> f32 {
         if self.temperature > 0.0 {
-            return soft_term(q, label, margins, self.margin, self.temperature, scale, grad);
+            return soft_term(
+                q,
+                label,
+                margins,
+                self.margin,
+                self.temperature,
+                scale,
+                grad,
+            );
         }
         let (j, a_star) = margin_term(q, label, margins, self.margin);
         grad[a_star] += scale;

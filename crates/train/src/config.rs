@@ -400,10 +400,21 @@ mod tests {
             }
         }
         let (mut code, mut file) = (Vec::new(), Vec::new());
-        keys("", &toml::Value::try_from(RunConfig::default()).unwrap(), &mut code);
-        keys("", &DEFAULTS_TOML.parse::<toml::Value>().unwrap(), &mut file);
+        keys(
+            "",
+            &toml::Value::try_from(RunConfig::default()).unwrap(),
+            &mut code,
+        );
+        keys(
+            "",
+            &DEFAULTS_TOML.parse::<toml::Value>().unwrap(),
+            &mut file,
+        );
         let missing: Vec<&String> = code.iter().filter(|k| !file.contains(k)).collect();
-        assert!(missing.is_empty(), "keys not in configs/defaults.toml: {missing:?}");
+        assert!(
+            missing.is_empty(),
+            "keys not in configs/defaults.toml: {missing:?}"
+        );
     }
 
     #[test]

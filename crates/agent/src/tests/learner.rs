@@ -188,7 +188,11 @@ fn soft_term_value_and_gradient() {
         up[a] += 1e-2;
         down[a] -= 1e-2;
         let fd = (value(&up) - value(&down)) / 2e-2;
-        assert!((grad[a] / 2.0 - fd).abs() < 1e-3, "action {a}: {} vs {fd}", grad[a] / 2.0);
+        assert!(
+            (grad[a] / 2.0 - fd).abs() < 1e-3,
+            "action {a}: {} vs {fd}",
+            grad[a] / 2.0
+        );
     }
     // Logits equal to -m / T (up to a constant): the minimum, zero gradient.
     let matched = margins.map(|m| 3.0 - m / t);
