@@ -64,8 +64,13 @@ if grep -q FUZZ_WRITE_SEEDS "fuzz_targets/$target.rs"; then
     first="$(mktemp)"
     # Selector 1 (online.safetensors) makes the checkpoint harness load the rest.
     printf '\001' >"$first"
-    FUZZ_WRITE_SEEDS="$generated" \
-        "target/$(rustc -vV | sed -n 's/^host: //p')/release/$target" "$first" >/dev/null 2>&1
+    log="$generated.log"
+    if ! FUZZ_WRITE_SEEDS="$generated" \
+        "target/$(rustc -vV | sed -n 's/^host: //p')/release/$target" "$first" >"$log" 2>&1; then
+        echo "fuzz.sh: writing the $target seeds failed:" >&2
+        cat "$log" >&2
+        exit 1
+    fi
     rm -f "$first"
     seeds+=("$generated")
 fi

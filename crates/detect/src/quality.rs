@@ -103,6 +103,11 @@ impl BandScore {
         self.rates();
     }
 
+    /// Frames without a visible person that had a (false) box.
+    pub fn empty_with_box(&self) -> usize {
+        self.empty_with_box
+    }
+
     /// Wilson's 95% interval of the recall.
     pub fn recall_wilson95(&self) -> Option<(f64, f64)> {
         wilson(self.true_positives, self.persons)

@@ -258,7 +258,6 @@ pub fn run(
     }
     // Looking away: every person box is a false positive.
     let mut empty = Cell::default();
-    let mut empty_with_box = 0usize;
     let mut n = 0u64;
     while empty.frames() < a.empty_frames && n < 20 * a.empty_frames.max(1) as u64 {
         let seed = hash(first_seed ^ 0xe3, 99, n);
@@ -276,7 +275,6 @@ pub fn run(
             continue;
         }
         empty.add(&m);
-        empty_with_box += (m.false_positives > 0) as usize;
     }
     let seconds = started.elapsed().as_secs_f64();
 
@@ -302,6 +300,7 @@ pub fn run(
         within.score.true_positives,
         within.score.false_positives + empty.score.false_positives,
     );
+    let empty_with_box = empty.score.empty_with_box();
     let result = json!({
         "bench": "detect-placed",
         "world": cfg.world,
