@@ -24,4 +24,7 @@ pub use detector::{DetectError, Detection, Detector, GroundTruthConfig, GroundTr
 pub use env::{episode_seed, EnvError, FollowEnv, Step, StepInfo};
 pub use eval::{evaluate, EpisodeEnd, EpisodeStats, EvalSummary};
 pub use observation::{Observation, ObservationSpace, StateEncoder};
-pub use policy::{PlannerConfig, PlannerPolicy, Policy, RandomPolicy, ServoConfig, ServoPolicy};
+pub use policy::{
+    Airframe, Guard, GuardConfig, PlannerConfig, PlannerPolicy, Policy, RandomPolicy, ServoConfig,
+    ServoPolicy, UnknownSpace,
+};

@@ -154,7 +154,7 @@ impl StateEncoder {
 
 /// Pixel columns (or rows) `[start, end)` a normalised span covers, at least
 /// one pixel for a non-empty box.
-fn pixel_span(lo: f32, hi: f32, n: usize) -> (usize, usize) {
+pub(crate) fn pixel_span(lo: f32, hi: f32, n: usize) -> (usize, usize) {
     let lo = (lo.clamp(0.0, 1.0) * n as f32).floor() as usize;
     let hi = (hi.clamp(0.0, 1.0) * n as f32).ceil() as usize;
     let lo = lo.min(n.saturating_sub(1));

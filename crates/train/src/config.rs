@@ -15,7 +15,7 @@ pub use skyfollow_detect::SsdliteConfig;
 pub use skyfollow_mavlink::FlyConfig;
 pub use skyfollow_sim::world::{GeneratorConfig, WorldsConfig};
 pub use skyfollow_sim::SimConfig;
-use skyfollow_task::policy::{PlannerConfig, ServoConfig};
+use skyfollow_task::policy::{GuardConfig, PlannerConfig, ServoConfig};
 pub use skyfollow_task::{GroundTruthConfig, TaskConfig};
 
 /// The documented defaults, shipped in the binary.
@@ -40,6 +40,8 @@ pub struct RunConfig {
     pub servo: ServoConfig,
     /// The privileged planner (`--policy planner`, `train.teacher = "planner"`).
     pub planner: PlannerConfig,
+    /// The safety layer round trained followers (`[guard]`, off by default).
+    pub guard: GuardConfig,
     /// The AirSim backend's settings (`--backend airsim`).
     pub airsim: AirSimConfig,
     /// `skyfollow fly`'s settings: autopilot, setpoint stream, clamps,
@@ -60,6 +62,7 @@ impl Default for RunConfig {
             train: TrainConfig::default(),
             servo: ServoConfig::default(),
             planner: PlannerConfig::default(),
+            guard: GuardConfig::default(),
             airsim: AirSimConfig::default(),
             fly: FlyConfig::default(),
         }
@@ -327,6 +330,7 @@ impl RunConfig {
         self.agent.validate()?;
         self.servo.validate()?;
         self.planner.validate()?;
+        self.guard.validate()?;
         let o = &self.task.observation;
         self.agent.check_replay(o.width * o.height)?;
         let t = &self.train;

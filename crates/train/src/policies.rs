@@ -4,18 +4,68 @@
 use crate::config::RunConfig;
 use anyhow::Context;
 use skyfollow_agent::ObsShape;
+use skyfollow_sim::drone::FlightModel;
 use skyfollow_sim::{Simulator, VelocityCommand};
 use skyfollow_task::{
-    ActionSpec, Detector, FollowEnv, Observation, PlannerPolicy, Policy, RandomPolicy, ServoPolicy,
-    StepInfo,
+    ActionSpec, Airframe, Detector, FollowEnv, Guard, Observation, PlannerPolicy, Policy,
+    RandomPolicy, ServoPolicy, StepInfo,
 };
 use std::path::Path;
 
-/// A trained D3QN acting greedily.
-pub struct AgentPolicy {
-    name: String,
-    policy: skyfollow_agent::Policy,
+/// A Q-network: whatever gives the Q-values of a stacked u8 observation
+/// (a loaded policy file, or the agent in training).
+pub trait QValues {
+    fn q_values(&self, obs: &[u8]) -> Vec<f32>;
 }
+
+impl QValues for skyfollow_agent::Policy {
+    fn q_values(&self, obs: &[u8]) -> Vec<f32> {
+        // The shape was checked when the file was loaded.
+        skyfollow_agent::Policy::q_values(self, obs).expect("observation shape checked at load")
+    }
+}
+
+impl QValues for &skyfollow_agent::Agent {
+    fn q_values(&self, obs: &[u8]) -> Vec<f32> {
+        skyfollow_agent::Agent::q_values(self, obs)
+            .expect("the Env's observations fit the agent it was built for")
+    }
+}
+
+/// A D3QN acting greedily; its negated Q-values are its action costs, for
+/// a [`Guard`] choosing among the safe actions.
+pub struct Greedy<Q> {
+    name: String,
+    net: Q,
+    costs: Vec<f32>,
+}
+
+impl<Q: QValues> Greedy<Q> {
+    pub fn new(name: impl Into<String>, net: Q) -> Self {
+        Self {
+            name: name.into(),
+            net,
+            costs: Vec::new(),
+        }
+    }
+}
+
+impl<Q: QValues> Policy for Greedy<Q> {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+    fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
+        let q = self.net.q_values(&obs.data);
+        self.costs = q.iter().map(|v| -v).collect();
+        skyfollow_agent::explore::argmax(&q)
+    }
+    fn action_costs(&self) -> Option<&[f32]> {
+        Some(&self.costs)
+    }
+}
+
+/// A trained D3QN policy file acting greedily.
+pub type AgentPolicy = Greedy<skyfollow_agent::Policy>;
 
 impl AgentPolicy {
     /// Loads a policy file, checking it fits the Env's observation and actions.
@@ -31,22 +81,7 @@ impl AgentPolicy {
         };
         let policy = skyfollow_agent::Policy::load(path, shape, env.action_count())
             .with_context(|| format!("cannot load policy {}", path.display()))?;
-        Ok(Self {
-            name: path.display().to_string(),
-            policy,
-        })
-    }
-}
-
-impl Policy for AgentPolicy {
-    fn name(&self) -> String {
-        self.name.clone()
-    }
-    fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
-        // The shape was checked when the file was loaded.
-        self.policy
-            .act(&obs.data)
-            .expect("observation shape checked at load")
+        Ok(Self::new(path.display().to_string(), policy))
     }
 }
 
@@ -98,20 +133,47 @@ pub fn fit_observation(cfg: &mut RunConfig, shape: ObsShape) {
     cfg.sim.width = shape.width;
 }
 
+/// The Env's action table as velocity commands.
+pub fn commands<S: Simulator, D: Detector>(env: &FollowEnv<S, D>) -> Vec<VelocityCommand> {
+    (0..env.action_count())
+        .filter_map(|a| env.command(a))
+        .collect()
+}
+
+/// `inner` behind the [`Guard`] when `guard.enabled`, else `inner`.
+pub fn guarded<'a, S: Simulator, D: Detector>(
+    inner: Box<dyn Policy + 'a>,
+    cfg: &RunConfig,
+    env: &FollowEnv<S, D>,
+) -> Box<dyn Policy + 'a> {
+    if !cfg.guard.enabled {
+        return inner;
+    }
+    let guard = Guard::new(inner, cfg.guard.clone(), commands(env), airframe(cfg, env));
+    Box::new(guard)
+}
+
+/// The drone and camera facts a [`Guard`] flies with.
+pub fn airframe<S: Simulator, D: Detector>(cfg: &RunConfig, env: &FollowEnv<S, D>) -> Airframe {
+    Airframe {
+        flight: FlightModel::from_config(&cfg.sim),
+        radius: cfg.sim.drone_radius,
+        control_period: cfg.task.control_period,
+        fov_h: env.sim().camera().fov_h,
+        d_max: cfg.task.observation.d_max,
+    }
+}
+
 /// `random`, `servo`, `planner` (privileged: it reads the simulator's
 /// truth, so only the embedded backend has it), or a path to a
-/// `.safetensors` policy, for any Env (the in-process one, or `fly`'s over
+/// `.safetensors` policy (behind the [`Guard`] when `guard.enabled`), for any Env (the in-process one, or `fly`'s over
 /// MAVLink).
 pub fn build_policy<S: Simulator, D: Detector>(
     spec: &str,
     cfg: &RunConfig,
     env: &FollowEnv<S, D>,
 ) -> anyhow::Result<Box<dyn Policy>> {
-    let commands = || {
-        (0..env.action_count())
-            .filter_map(|a| env.command(a))
-            .collect()
-    };
+    let commands = || commands(env);
     match spec {
         "random" => Ok(Box::new(RandomPolicy::new(env.action_count()))),
         "servo" => {
@@ -151,7 +213,8 @@ pub fn build_policy<S: Simulator, D: Detector>(
             )))
         }
         path if path.ends_with(".safetensors") => {
-            Ok(Box::new(AgentPolicy::load(Path::new(path), env)?))
+            let agent = AgentPolicy::load(Path::new(path), env)?;
+            Ok(guarded(Box::new(agent), cfg, env))
         }
         other => anyhow::bail!(
             "unknown policy {other:?}: expected `random`, `servo`, `planner` or a path to a .safetensors file"

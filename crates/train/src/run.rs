@@ -21,13 +21,14 @@
 
 use crate::config::RunConfig;
 use crate::metrics::{CsvLog, EpisodeRow, METRICS_HEADER};
+use crate::policies::Greedy;
 use crate::setup::{build_env, build_eval_env, Backend, Env};
 use crate::tensorboard::EventWriter;
 use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use skyfollow_agent::{Agent, ObsShape};
-use skyfollow_task::{EpisodeStats, EvalSummary, Observation, Policy, StepInfo};
+use skyfollow_task::{EpisodeStats, EvalSummary, Guard, Observation, Policy, StepInfo};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -377,6 +378,16 @@ impl Trainer {
             "" => None,
             name => Some(crate::policies::build_policy(name, &self.cfg, &self.env)?),
         };
+        let mut guard = self.cfg.guard.enabled.then(|| {
+            let commands = crate::policies::commands(&self.env);
+            let airframe = crate::policies::airframe(&self.cfg, &self.env);
+            Guard::new(
+                Chosen::default(),
+                self.cfg.guard.clone(),
+                commands,
+                airframe,
+            )
+        });
 
         // Stand at the start of the episode in flight (replaying its actions on resume).
         let seed = episode_seed(self.cfg.seed, self.state.episode);
@@ -441,7 +452,15 @@ impl Trainer {
             let action = match label {
                 Some(a) if by_teacher => a,
                 _ => {
-                    let a = self.agent.act(&obs.data, self.state.step)?.0;
+                    let mut a = self.agent.act(&obs.data, self.state.step)?.0;
+                    if let Some(g) = guard.as_mut() {
+                        let q = self.agent.q_values(&obs.data)?;
+                        *g.inner_mut() = Chosen {
+                            action: a,
+                            costs: q.iter().map(|v| -v).collect(),
+                        };
+                        a = g.act(&obs, &info);
+                    }
                     takeover(teacher.as_deref(), label, a, self.cfg.train.takeover_cost)
                 }
             };
@@ -641,9 +660,10 @@ impl Trainer {
     /// search reward.
     fn evaluate(&mut self, eval_env: &mut Env) -> anyhow::Result<EvalSummary> {
         let t = &self.cfg.train;
-        let mut greedy = Greedy(&self.agent);
+        let greedy = Greedy::new("d3qn", &self.agent);
+        let mut policy = crate::policies::guarded(Box::new(greedy), &self.cfg, eval_env);
         let mut summary =
-            skyfollow_task::evaluate(eval_env, &mut greedy, t.eval_episodes, t.eval_seed, |_| {})?;
+            skyfollow_task::evaluate(eval_env, &mut policy, t.eval_episodes, t.eval_seed, |_| {})?;
         summary.policy = "d3qn".into();
         self.logs.evals.write(&summary)?;
         let (step, now) = (self.state.step, now_secs());
@@ -702,17 +722,24 @@ impl Trainer {
     }
 }
 
-/// The agent acting greedily, as a task [`Policy`] (evaluation).
-struct Greedy<'a>(&'a Agent);
+/// The agent's own choice of a training step (exploration included) and
+/// its negated Q-values, for the [`Guard`] to check (`guard.enabled`: the
+/// student flies its DAgger episodes behind the guard it is flown with).
+#[derive(Default)]
+struct Chosen {
+    action: usize,
+    costs: Vec<f32>,
+}
 
-impl Policy for Greedy<'_> {
+impl Policy for Chosen {
     fn name(&self) -> String {
         "d3qn".into()
     }
-    fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
-        self.0
-            .act_greedy(&obs.data)
-            .expect("the Env's observations fit the agent it was built for")
+    fn act(&mut self, _obs: &Observation, _info: &StepInfo) -> usize {
+        self.action
+    }
+    fn action_costs(&self) -> Option<&[f32]> {
+        Some(&self.costs)
     }
 }
 

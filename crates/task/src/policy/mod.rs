@@ -4,16 +4,19 @@
 //! `planner` teacher; a trained D3QN agent is
 //! wrapped as a `Policy` by the training crate.
 
+mod guard;
 mod planner;
 mod random;
 mod servo;
 
+pub use guard::{Airframe, Guard, GuardConfig, SeenMap, UnknownSpace};
 pub use planner::{PlannerConfig, PlannerPolicy};
 pub use random::RandomPolicy;
 pub use servo::{ServoConfig, ServoPolicy};
 
 use crate::env::StepInfo;
 use crate::observation::Observation;
+use skyfollow_sim::VelocityCommand;
 
 /// Picks actions. `info` carries only what the agent could see itself (the
 /// detection); policies must not read its ground-truth fields.
@@ -44,4 +47,15 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     fn action_costs(&self) -> Option<&[f32]> {
         (**self).action_costs()
     }
+}
+
+/// The action nearest to standing still.
+pub(crate) fn hover(commands: &[VelocityCommand]) -> usize {
+    let size = |c: &VelocityCommand| c.forward.abs() + c.vertical.abs() + c.yaw_rate.abs();
+    commands
+        .iter()
+        .enumerate()
+        .min_by(|a, b| size(a.1).total_cmp(&size(b.1)))
+        .map(|(i, _)| i)
+        .unwrap_or(0)
 }

@@ -40,7 +40,7 @@
 mod field;
 mod scene;
 
-use super::Policy;
+use super::{hover, Policy};
 use crate::config::{check_all, ConfigError};
 use crate::env::StepInfo;
 use crate::observation::Observation;
@@ -701,15 +701,4 @@ impl Policy for PlannerPolicy {
     fn action_costs(&self) -> Option<&[f32]> {
         Some(&self.costs)
     }
-}
-
-/// The action nearest to standing still.
-fn hover(commands: &[VelocityCommand]) -> usize {
-    let size = |c: &VelocityCommand| c.forward.abs() + c.vertical.abs() + c.yaw_rate.abs();
-    commands
-        .iter()
-        .enumerate()
-        .min_by(|a, b| size(a.1).total_cmp(&size(b.1)))
-        .map(|(i, _)| i)
-        .unwrap_or(0)
 }

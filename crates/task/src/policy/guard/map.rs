@@ -1,0 +1,244 @@
+//! What the drone has seen: a local voxel map integrated from its own depth
+//! images and its odometry, the memory of the space a forward camera no
+//! longer sees (behind and beside the drone).
+//!
+//! A square window of `side` metres round the episode's first position, in
+//! cells of `resolution` metres, each holding two masks over
+//! [`SLICES`] height slices of [`SLICE`] metres from the floor: *seen free*
+//! (a depth ray passed through it) and *hit* (a depth ray ended in it). A
+//! hit stays until a later ray passes through it (the world is static; the
+//! person, who is not, is left out by their box, and where they stood
+//! undetected is cleared when seen through), and a cell outside the window
+//! is unknown.
+
+use glam::{Vec2, Vec3};
+
+/// Height of one slice, metres.
+pub const SLICE: f32 = 0.25;
+/// Slices kept (0 to 4 m above the floor; higher is never flown).
+pub const SLICES: usize = 16;
+
+/// The voxel masks of one episode.
+pub struct SeenMap {
+    resolution: f32,
+    /// Cells per side.
+    n: usize,
+    /// World xy of the window's corner.
+    corner: Vec2,
+    /// Row-major, the two masks of a cell side by side (one cache line
+    /// holds both).
+    cells: Vec<Voxels>,
+}
+
+/// One cell's masks over the height slices.
+#[derive(Clone, Copy, Default)]
+struct Voxels {
+    free: u16,
+    hit: u16,
+}
+
+/// The slices a vertical span `[low, high]` (heights, metres) touches.
+fn slices(low: f32, high: f32) -> u16 {
+    let a = (low / SLICE).floor().max(0.0) as usize;
+    let b = ((high / SLICE).floor().max(0.0) as usize).min(SLICES - 1);
+    if low >= SLICES as f32 * SLICE || high < 0.0 || a > b {
+        return 0;
+    }
+    let bits = (1u32 << (b + 1)) - (1u32 << a);
+    bits as u16
+}
+
+impl SeenMap {
+    /// An empty map of `side` metres in cells of `resolution` metres.
+    pub fn new(resolution: f32, side: f32) -> Self {
+        let n = (side / resolution).ceil().max(1.0) as usize;
+        Self {
+            resolution,
+            n,
+            corner: Vec2::ZERO,
+            cells: vec![Voxels::default(); n * n],
+        }
+    }
+
+    /// Forgets everything and centres the window on `centre` (world xy).
+    pub fn reset(&mut self, centre: Vec2) {
+        self.cells.fill(Voxels::default());
+        self.corner = centre - Vec2::splat(self.n as f32 * self.resolution / 2.0);
+    }
+
+    fn cell(&self, xy: Vec2) -> Option<usize> {
+        let q = (xy - self.corner) / self.resolution;
+        if q.x < 0.0 || q.y < 0.0 {
+            return None;
+        }
+        let (i, j) = (q.x as usize, q.y as usize);
+        (i < self.n && j < self.n).then(|| j * self.n + i)
+    }
+
+    /// Marks the ball of `radius` round `p` (NED) as seen free: where the
+    /// drone is, there is nothing.
+    pub fn clear_ball(&mut self, p: Vec3, radius: f32) {
+        let h = -p.z;
+        let bits = slices(h - radius, h + radius);
+        let mut inside = Vec::new();
+        self.disc(p.truncate(), radius, |c| {
+            inside.extend(c);
+            true
+        });
+        for c in inside {
+            self.cells[c].free |= bits;
+        }
+    }
+
+    /// Calls `f` on the cells whose centres are within `radius` of `xy`
+    /// (and the cell of `xy` itself), `None` for one outside the window,
+    /// while `f` returns true; whether it always did.
+    fn disc(&self, xy: Vec2, radius: f32, mut f: impl FnMut(Option<usize>) -> bool) -> bool {
+        let res = self.resolution;
+        let q = (xy - self.corner) / res;
+        let (ci, cj) = (q.x.floor() as i64, q.y.floor() as i64);
+        let r = (radius / res).ceil() as i64 + 1;
+        let r2 = (radius / res).powi(2);
+        let n = self.n as i64;
+        for j in cj - r..=cj + r {
+            let dy = j as f32 + 0.5 - q.y;
+            for i in ci - r..=ci + r {
+                let dx = i as f32 + 0.5 - q.x;
+                if dx * dx + dy * dy > r2 && (i != ci || j != cj) {
+                    continue;
+                }
+                let inside = i >= 0 && j >= 0 && i < n && j < n;
+                if !f(inside.then(|| (j * n + i) as usize)) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// Integrates one depth frame from the camera at `origin`: each ray
+    /// (a unit direction, a range, whether it ended on a surface) marks
+    /// the cells it passed as seen free and clears their hits (the person
+    /// who stood there has gone, or the return was a mixed pixel); then
+    /// the frame's own returns are marked hits, so that what is seen now
+    /// wins over what was seen through.
+    ///
+    /// Only every `stride`-th ray marches (1: all of them): adjacent rays
+    /// cross the same cells, and the march is the map's whole cost.
+    pub fn insert_frame(&mut self, origin: Vec3, rays: &[(Vec3, f32, bool)], stride: usize) {
+        for &(dir, range, _) in rays.iter().step_by(stride.max(1)) {
+            self.carve(origin, dir, range);
+        }
+        for &(dir, range, hit) in rays {
+            let p = origin + dir * range;
+            if let (true, Some(c)) = (hit, self.cell(p.truncate())) {
+                self.cells[c].hit |= slices(-p.z, -p.z);
+            }
+        }
+    }
+
+    /// Marks every cell the ray `origin + dir * t`, `t` in `[0, range]`,
+    /// passes through (a grid walk, Amanatides and Woo's) as seen free in
+    /// the slices it crosses there, and clears their hits. A straight ray
+    /// that leaves the window or the slices does not come back.
+    fn carve(&mut self, origin: Vec3, dir: Vec3, range: f32) {
+        let inv = 1.0 / self.resolution;
+        let p = (origin.truncate() - self.corner) * inv;
+        let d = dir.truncate() * inv;
+        let n = self.n as i64;
+        let (mut i, mut j) = (p.x.floor() as i64, p.y.floor() as i64);
+        let axis = |p: f32, d: f32, c: i64| -> (i64, f32, f32) {
+            if d > 0.0 {
+                (1, (c as f32 + 1.0 - p) / d, 1.0 / d)
+            } else if d < 0.0 {
+                (-1, (p - c as f32) / -d, -1.0 / d)
+            } else {
+                (0, f32::INFINITY, f32::INFINITY)
+            }
+        };
+        let (si, mut ti, di) = axis(p.x, d.x, i);
+        let (sj, mut tj, dj) = axis(p.y, d.y, j);
+        let top = SLICES as f32 * SLICE;
+        let mut t = 0.0;
+        while t < range && i >= 0 && j >= 0 && i < n && j < n {
+            let next = ti.min(tj).min(range);
+            let (ha, hb) = (-(origin.z + dir.z * t), -(origin.z + dir.z * next));
+            let (lo, hi) = (ha.min(hb), ha.max(hb));
+            if hi < 0.0 || lo >= top {
+                break;
+            }
+            let bits = slices(lo, hi);
+            let v = &mut self.cells[(j * n + i) as usize];
+            v.free |= bits;
+            v.hit &= !bits;
+            t = next;
+            if ti < tj {
+                i += si;
+                ti += di;
+            } else {
+                j += sj;
+                tj += dj;
+            }
+        }
+    }
+
+    /// Whether a ball of `radius` round `p` (NED) may be flown: no hit
+    /// within it, and, when `need_seen`, every cell of it seen free.
+    pub fn passable(&self, p: Vec3, radius: f32, need_seen: bool) -> bool {
+        let h = -p.z;
+        let bits = slices(h - radius, h + radius);
+        self.disc(p.truncate(), radius, |c| match c {
+            None => !need_seen,
+            Some(c) => {
+                let v = self.cells[c];
+                v.hit & bits == 0 && (!need_seen || v.free & bits == bits)
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slices_cover_the_span() {
+        assert_eq!(slices(0.0, 0.1), 0b1);
+        assert_eq!(slices(1.2, 1.8), 0b1111 << 4);
+        assert_eq!(slices(-1.0, -0.5), 0);
+        assert_eq!(slices(3.9, 9.0), 1 << 15);
+    }
+
+    #[test]
+    fn a_wall_seen_blocks_and_the_space_before_it_is_free() {
+        let mut m = SeenMap::new(0.1, 20.0);
+        m.reset(Vec2::ZERO);
+        let eye = Vec3::new(0.0, 0.0, -1.5);
+        // A fan of rays ending on a wall 3 m ahead, at the drone's height
+        // (off the cells' edges: a return exactly on one may fall in the
+        // cell the next ray's walk passes by at the corner).
+        let fan = |x: f32, hit: bool| -> Vec<(Vec3, f32, bool)> {
+            let mut rays = Vec::new();
+            for k in -10..=10 {
+                for v in -5..=5 {
+                    let dir = Vec3::new(1.0, k as f32 * 0.05, v as f32 * 0.05).normalize();
+                    rays.push((dir, x / dir.x, hit));
+                }
+            }
+            rays
+        };
+        m.insert_frame(eye, &fan(3.03, true), 1);
+        assert!(m.passable(Vec3::new(1.5, 0.0, -1.5), 0.3, true));
+        assert!(!m.passable(Vec3::new(2.9, 0.0, -1.5), 0.3, false));
+        // Behind the camera nothing was seen: passable only if unknown is free.
+        assert!(m.passable(Vec3::new(-1.5, 0.0, -1.5), 0.3, false));
+        assert!(!m.passable(Vec3::new(-1.5, 0.0, -1.5), 0.3, true));
+        m.clear_ball(Vec3::new(-1.5, 0.0, -1.5), 0.3);
+        assert!(m.passable(Vec3::new(-1.5, 0.0, -1.5), 0.3, true));
+        // Far above the wall's top slices nothing was hit.
+        assert!(m.passable(Vec3::new(2.9, 0.0, -3.5), 0.3, false));
+        // Seen through later (it was someone standing there): cleared.
+        m.insert_frame(eye, &fan(6.0, false), 1);
+        assert!(m.passable(Vec3::new(2.9, 0.0, -1.5), 0.3, false));
+    }
+}

@@ -1,0 +1,347 @@
+//! `guard`: a safety layer round a learned follower, from what a drone has
+//! itself: its depth images, its odometry (the pose in `info.drone`, which
+//! `fly` reads from the autopilot) and its own flight model. No simulator
+//! truth.
+//!
+//! Every step the newest depth frame of the observation is integrated into
+//! a [`SeenMap`] (the person's box left out), so the space the camera saw
+//! and no longer sees (behind and beside the drone) is remembered. Each
+//! action is then flown through [`Drone::step`] for one control period and
+//! braked with the table's hover for `brake_steps` more; an action whose
+//! flight passes within `margin` of something seen (or, with `unknown =
+//! "blocked"`, of space never seen) is unsafe. The follower's action is
+//! kept when it is safe; otherwise the guard takes the safe action the
+//! follower scores best ([`Policy::action_costs`]: a trained follower's
+//! negated Q-values), and with none safe the one that stays passable
+//! longest. This is the follower's reflex, as an autopilot's collision
+//! prevention limits velocity setpoints by its range sensors (PX4's
+//! `CP_DIST`, with `CP_GO_NO_DATA` the choice `unknown` makes).
+
+mod map;
+
+pub use map::SeenMap;
+
+use super::{hover, Policy};
+use crate::config::{check_all, ConfigError};
+use crate::env::StepInfo;
+use crate::observation::{pixel_span, Observation};
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+use skyfollow_sim::drone::{wrap_angle, Drone, FlightModel};
+use skyfollow_sim::VelocityCommand;
+
+/// The person's height (m) for their distance from the box, and how far
+/// (m) before that distance the box's rays stop carving.
+const PERSON_HEIGHT: f32 = 1.75;
+const PERSON_GAP: f32 = 0.6;
+/// Shoulder width (m) for the distance of a box cut by the frame, and the
+/// person's radius (m) for clearance.
+const PERSON_WIDTH: f32 = 0.5;
+const PERSON_RADIUS: f32 = 0.3;
+
+/// How the guard treats space the drone has never seen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnknownSpace {
+    /// Flyable (only what was seen blocks).
+    Free,
+    /// Not flyable: the drone backs only into space it has seen.
+    Blocked,
+}
+
+/// The guard's settings (`[guard]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuardConfig {
+    /// Wrap trained followers (`*.safetensors`) in the guard (eval, record,
+    /// fly), and in training the student's steps and the evaluations.
+    pub enabled: bool,
+    /// Space never seen: "free" or "blocked".
+    pub unknown: UnknownSpace,
+    /// Clearance (metres beyond the drone's radius) a flight must keep.
+    pub margin: f32,
+    /// Control periods of braking (the hover command) after the action.
+    pub brake_steps: usize,
+    /// Flight-model steps per control period.
+    pub substeps: usize,
+    /// Map cell size, metres.
+    pub resolution: f32,
+    /// Side of the map's square window round the episode's start, metres.
+    pub side: f32,
+    /// Depth (m) integrated into the map; farther returns mark space free
+    /// up to here.
+    pub range: f32,
+    /// Every this many rays of a frame (row-major) mark the space they
+    /// passed: neighbours cross the same cells, and the march is the
+    /// guard's main cost (5: a quarter of it, with the same follow rate on
+    /// the validation worlds as 1).
+    pub carve_stride: usize,
+    /// The person, placed from their box (bearing, and distance from its
+    /// height), is kept clear of too, as if they turned and walked at the
+    /// drone at this speed (m/s) after a quarter of a second; a negative
+    /// value leaves the person out.
+    pub person_speed: f32,
+}
+
+impl Default for GuardConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            unknown: UnknownSpace::Free,
+            margin: 0.05,
+            brake_steps: 2,
+            substeps: 5,
+            resolution: 0.1,
+            side: 64.0,
+            range: 8.0,
+            carve_stride: 5,
+            person_speed: 0.5,
+        }
+    }
+}
+
+impl GuardConfig {
+    /// Checks every key, naming it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_all(
+            "guard",
+            &[("margin", self.margin)],
+            |v| v.is_finite() && v >= 0.0,
+            "a finite number >= 0",
+        )?;
+        let positive = skyfollow_sim::keyed!(self: resolution, side, range);
+        check_all(
+            "guard",
+            &positive,
+            |v| v.is_finite() && v > 0.0,
+            "a number > 0",
+        )?;
+        check_all(
+            "guard",
+            &[
+                ("substeps", self.substeps as f32),
+                ("carve_stride", self.carve_stride as f32),
+            ],
+            |v| v >= 1.0,
+            "at least 1",
+        )
+    }
+}
+
+/// What the guard needs to know of the drone and its camera.
+#[derive(Clone, Copy, Debug)]
+pub struct Airframe {
+    pub flight: FlightModel,
+    /// Collision radius, metres.
+    pub radius: f32,
+    /// Seconds per control step.
+    pub control_period: f32,
+    /// The camera's horizontal field of view, radians.
+    pub fov_h: f32,
+    /// Depth (m) of a frame's 1.0 (`task.observation.d_max`).
+    pub d_max: f32,
+}
+
+/// A policy behind the guard.
+pub struct Guard<P> {
+    inner: P,
+    cfg: GuardConfig,
+    commands: Vec<VelocityCommand>,
+    hover: usize,
+    airframe: Airframe,
+    map: SeenMap,
+    /// The last step's index and odometry, for the velocity estimate.
+    last: Option<(usize, Vec3, f32)>,
+    overrides: u64,
+    /// The frame's rays (scratch).
+    rays: Vec<(Vec3, f32, bool)>,
+}
+
+impl<P: Policy> Guard<P> {
+    pub fn new(
+        inner: P,
+        cfg: GuardConfig,
+        commands: Vec<VelocityCommand>,
+        airframe: Airframe,
+    ) -> Self {
+        Self {
+            inner,
+            map: SeenMap::new(cfg.resolution, cfg.side),
+            hover: hover(&commands),
+            cfg,
+            commands,
+            airframe,
+            last: None,
+            overrides: 0,
+            rays: Vec::new(),
+        }
+    }
+
+    /// The follower behind the guard.
+    pub fn inner_mut(&mut self) -> &mut P {
+        &mut self.inner
+    }
+
+    /// Steps on which the guard replaced the follower's action.
+    pub fn overrides(&self) -> u64 {
+        self.overrides
+    }
+
+    /// Integrates the newest frame, seen from the camera at `eye`, heading
+    /// `yaw`; the (widened) box is left out: the person moves.
+    fn integrate(&mut self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) {
+        let (w, h) = (obs.width, obs.height);
+        let focal = (w as f32 / 2.0) / (self.airframe.fov_h / 2.0).tan();
+        // The box hides the person's depth (it is painted white). Where
+        // the whole figure is in the frame, its height gives their distance,
+        // and the rays through it carve the space in front of them (where
+        // they stood unseen by the detector); otherwise they are skipped.
+        let boxed = info.detection.as_ref().map(|d| {
+            let (x0, x1) = pixel_span(d.bbox[0], d.bbox[2], w);
+            let (y0, y1) = pixel_span(d.bbox[1], d.bbox[3], h);
+            let whole = y0 > 0 && y1 < h;
+            let tall = (d.bbox[3] - d.bbox[1]).max(1e-3) * h as f32;
+            let before = whole.then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
+            (
+                x0.saturating_sub(1),
+                x1 + 1,
+                y0.saturating_sub(1),
+                y1 + 1,
+                before,
+            )
+        });
+        let (s, c) = yaw.sin_cos();
+        let frame = obs.latest();
+        let mut rays = std::mem::take(&mut self.rays);
+        rays.clear();
+        for j in 0..h {
+            for i in 0..w {
+                let u = (i as f32 + 0.5 - w as f32 / 2.0) / focal;
+                let v = (j as f32 + 0.5 - h as f32 / 2.0) / focal;
+                let b = Vec3::new(1.0, u, v).normalize();
+                let dir = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
+                if let Some((x0, x1, y0, y1, before)) = boxed {
+                    if (x0..x1).contains(&i) && (y0..y1).contains(&j) {
+                        if let Some(t) = before.filter(|&t| t > 0.0) {
+                            rays.push((dir, (t / b.x).min(self.cfg.range), false));
+                        }
+                        continue;
+                    }
+                }
+                let value = frame[j * w + i];
+                let depth = value as f32 / 255.0 * self.airframe.d_max;
+                let hit = value < 255 && depth <= self.cfg.range;
+                rays.push((dir, depth.min(self.cfg.range), hit));
+            }
+        }
+        self.map.insert_frame(eye, &rays, self.cfg.carve_stride);
+        self.rays = rays;
+    }
+
+    /// Where the person stands (world xy), from the box seen from `eye` at
+    /// heading `yaw`: its centre's bearing, and its height (or, cut by the
+    /// frame's top or bottom, its width) for the distance.
+    fn person_at(&self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) -> Option<Vec2> {
+        let d = info.detection.as_ref()?;
+        let (w, h) = (obs.width as f32, obs.height as f32);
+        let focal = (w / 2.0) / (self.airframe.fov_h / 2.0).tan();
+        let whole = d.bbox[1] > 0.0 && d.bbox[3] < 1.0;
+        let distance = if whole {
+            focal * PERSON_HEIGHT / ((d.bbox[3] - d.bbox[1]) * h).max(1.0)
+        } else {
+            focal * PERSON_WIDTH / ((d.bbox[2] - d.bbox[0]) * w).max(1.0)
+        };
+        let bearing = (((d.bbox[0] + d.bbox[2]) / 2.0 - 0.5) * w / focal).atan();
+        let (s, c) = (yaw + bearing).sin_cos();
+        Some(eye.truncate() + Vec2::new(c, s) * distance)
+    }
+
+    /// Flies action `a` from `start`, then brakes: how many flight-model
+    /// steps stay passable, and whether all of them do.
+    fn fly(&self, start: Drone, a: usize, person: Option<Vec2>) -> (bool, usize) {
+        let need_seen = self.cfg.unknown == UnknownSpace::Blocked;
+        let radius = self.airframe.radius + self.cfg.margin;
+        let dt = self.airframe.control_period / self.cfg.substeps as f32;
+        let mut d = start;
+        let mut n = 0;
+        let toward = person.map(|q| {
+            let to = start.position.truncate() - q;
+            (q, to.normalize_or_zero(), to.length())
+        });
+        for k in 0..=self.cfg.brake_steps {
+            let cmd = self.commands[if k == 0 { a } else { self.hover }];
+            for _ in 0..self.cfg.substeps {
+                d.step(&cmd, &self.airframe.flight, dt);
+                if !self.map.passable(d.position, radius, need_seen) {
+                    return (false, n);
+                }
+                n += 1;
+                let t = n as f32 * dt;
+                if let Some((q, dir, gap)) = toward.filter(|_| self.cfg.person_speed >= 0.0) {
+                    let walked = (self.cfg.person_speed * (t - 0.25).max(0.0)).min(gap);
+                    let near = (d.position.truncate() - (q + dir * walked)).length();
+                    if -d.position.z < PERSON_HEIGHT + radius && near < PERSON_RADIUS + radius {
+                        return (false, n - 1);
+                    }
+                }
+            }
+        }
+        (true, n)
+    }
+}
+
+impl<P: Policy> Policy for Guard<P> {
+    fn name(&self) -> String {
+        format!("{}+guard", self.inner.name())
+    }
+    fn reset(&mut self, seed: u64) {
+        self.last = None;
+        self.inner.reset(seed);
+    }
+    fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
+        let (p, yaw) = (info.drone.position, info.drone.yaw);
+        let (velocity, yaw_rate) = match self.last {
+            Some((step, q, last_yaw)) if info.step > step => {
+                let dt = (info.step - step) as f32 * self.airframe.control_period;
+                ((p - q) / dt, wrap_angle(yaw - last_yaw) / dt)
+            }
+            _ => {
+                self.map.reset(p.truncate());
+                (Vec3::ZERO, 0.0)
+            }
+        };
+        self.last = Some((info.step, p, yaw));
+        self.map.clear_ball(p, self.airframe.radius);
+        self.integrate(obs, info, p, yaw);
+        let wanted = self.inner.act(obs, info);
+        let start = Drone {
+            position: p,
+            velocity,
+            yaw,
+            yaw_rate,
+        };
+        let person = self.person_at(obs, info, p, yaw);
+        let flights: Vec<(bool, usize)> = (0..self.commands.len())
+            .map(|a| self.fly(start, a, person))
+            .collect();
+        if flights[wanted].0 {
+            return wanted;
+        }
+        self.overrides += 1;
+        let costs = self.inner.action_costs();
+        let cost = |a: usize| costs.map_or(if a == self.hover { 0.0 } else { 1.0 }, |c| c[a]);
+        let any_safe = flights.iter().any(|f| f.0);
+        (0..self.commands.len())
+            .filter(|&a| !any_safe || flights[a].0)
+            .min_by(|&a, &b| {
+                flights[b]
+                    .1
+                    .cmp(&flights[a].1)
+                    .then(cost(a).total_cmp(&cost(b)))
+            })
+            .unwrap_or(wanted)
+    }
+    fn action_costs(&self) -> Option<&[f32]> {
+        self.inner.action_costs()
+    }
+}

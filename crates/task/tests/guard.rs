@@ -1,0 +1,100 @@
+//! The guard round a follower: it vetoes flights into what the drone has
+//! seen, and into what it has not when told to, and leaves safe actions be.
+
+use skyfollow_sim::drone::FlightModel;
+use skyfollow_sim::{EmbeddedSim, SimConfig, Simulator};
+use skyfollow_task::eval::run_episode;
+use skyfollow_task::{
+    ActionSpec, Airframe, EpisodeEnd, EpisodeStats, FollowEnv, GroundTruthConfig,
+    GroundTruthDetector, Guard, GuardConfig, Observation, Policy, StepInfo, TaskConfig,
+    UnknownSpace,
+};
+
+type Env = FollowEnv<EmbeddedSim, GroundTruthDetector>;
+
+/// The tiny world with the 17-action table (index 2: forward 1 m/s turning
+/// left at 30 deg/s; 13: backward 2 m/s; 14: hover).
+fn env() -> Env {
+    let task = TaskConfig {
+        actions: ActionSpec::backward_table(),
+        ..TaskConfig::default()
+    };
+    let sim = EmbeddedSim::load("tiny", SimConfig::default()).unwrap();
+    FollowEnv::new(
+        sim,
+        GroundTruthDetector::new(GroundTruthConfig::default()).unwrap(),
+        task,
+    )
+    .unwrap()
+}
+
+/// A fixed action.
+struct Always(usize);
+impl Policy for Always {
+    fn name(&self) -> String {
+        format!("always-{}", self.0)
+    }
+    fn act(&mut self, _: &Observation, _: &StepInfo) -> usize {
+        self.0
+    }
+}
+
+fn guarded(e: &Env, action: usize, cfg: GuardConfig) -> Guard<Always> {
+    let sim = SimConfig::default();
+    let airframe = Airframe {
+        flight: FlightModel::from_config(&sim),
+        radius: sim.drone_radius,
+        control_period: e.config().control_period,
+        fov_h: e.sim().camera().fov_h,
+        d_max: e.config().observation.d_max,
+    };
+    let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
+    Guard::new(Always(action), cfg, commands, airframe)
+}
+
+fn run(e: &mut Env, p: &mut impl Policy) -> EpisodeStats {
+    run_episode(e, p, 3, |_, _, _| {}).unwrap()
+}
+
+#[test]
+fn a_turn_into_the_wall_ahead_is_vetoed() {
+    let mut e = env();
+    let bare = run(&mut e, &mut Always(2));
+    assert_eq!(bare.end, EpisodeEnd::WorldCollision, "{bare:?}");
+    let mut g = guarded(&e, 2, GuardConfig::default());
+    let s = run(&mut e, &mut g);
+    assert_ne!(s.end, EpisodeEnd::WorldCollision, "{s:?}");
+    assert!(g.overrides() > 0);
+}
+
+#[test]
+fn backing_into_space_never_seen_is_vetoed_only_when_unknown_is_blocked() {
+    let mut e = env();
+    let free = GuardConfig {
+        person_speed: -1.0,
+        ..GuardConfig::default()
+    };
+    let mut g = guarded(&e, 13, free.clone());
+    let s = run(&mut e, &mut g);
+    assert_eq!(s.end, EpisodeEnd::WorldCollision, "{s:?}");
+    let blocked = GuardConfig {
+        unknown: UnknownSpace::Blocked,
+        ..free
+    };
+    let mut g = guarded(&e, 13, blocked);
+    let s = run(&mut e, &mut g);
+    assert_ne!(s.end, EpisodeEnd::WorldCollision, "{s:?}");
+}
+
+#[test]
+fn hovering_clear_of_everything_is_left_alone() {
+    let mut e = env();
+    let bare = run(&mut e, &mut Always(14));
+    let cfg = GuardConfig {
+        person_speed: -1.0,
+        ..GuardConfig::default()
+    };
+    let mut g = guarded(&e, 14, cfg);
+    assert_eq!(run(&mut e, &mut g), bare);
+    assert_eq!(g.overrides(), 0);
+}
