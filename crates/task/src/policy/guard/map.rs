@@ -13,10 +13,11 @@
 
 use glam::{Vec2, Vec3};
 
-/// Height of one slice, metres.
-pub const SLICE: f32 = 0.25;
+/// Height of one slice, metres (a ceiling's return marks its slice: the
+/// drone may fly within `SLICE` of where it could).
+pub const SLICE: f32 = 0.125;
 /// Slices kept (0 to 4 m above the floor; higher is never flown).
-pub const SLICES: usize = 16;
+pub const SLICES: usize = 32;
 
 /// The voxel masks of one episode.
 pub struct SeenMap {
@@ -33,19 +34,19 @@ pub struct SeenMap {
 /// One cell's masks over the height slices.
 #[derive(Clone, Copy, Default)]
 struct Voxels {
-    free: u16,
-    hit: u16,
+    free: u32,
+    hit: u32,
 }
 
 /// The slices a vertical span `[low, high]` (heights, metres) touches.
-fn slices(low: f32, high: f32) -> u16 {
+fn slices(low: f32, high: f32) -> u32 {
     let a = (low / SLICE).floor().max(0.0) as usize;
     let b = ((high / SLICE).floor().max(0.0) as usize).min(SLICES - 1);
     if low >= SLICES as f32 * SLICE || high < 0.0 || a > b {
         return 0;
     }
-    let bits = (1u32 << (b + 1)) - (1u32 << a);
-    bits as u16
+    let bits = (1u64 << (b + 1)) - (1u64 << a);
+    bits as u32
 }
 
 impl SeenMap {
@@ -204,9 +205,9 @@ mod tests {
     #[test]
     fn slices_cover_the_span() {
         assert_eq!(slices(0.0, 0.1), 0b1);
-        assert_eq!(slices(1.2, 1.8), 0b1111 << 4);
+        assert_eq!(slices(1.2, 1.8), 0b11_1111 << 9);
         assert_eq!(slices(-1.0, -0.5), 0);
-        assert_eq!(slices(3.9, 9.0), 1 << 15);
+        assert_eq!(slices(3.9, 9.0), 1 << 31);
     }
 
     #[test]
