@@ -18,7 +18,7 @@ Runs, with the release binary (`cargo build --release -p skyfollow` first;
 - with `--env-python` (a Python with the skyfollow package installed),
   python/bench.py: the Rust vector env's env-steps/s.
 
-Writes one JSON per CPU model to `--out` (the model, its relevant flags, the
+Writes one JSON per CPU model and widest SIMD to `--out` (the model, its relevant flags, the
 date, the load average before and after, every raw result), then renders
 every JSON there into docs/status.md between the `bench-all` markers: a
 column per CPU, so figures from different CPUs sit side by side and are
@@ -53,8 +53,13 @@ def cpu():
     return {"model": model, "flags": [f for f in FLAGS if f in flags], "cores": os.cpu_count()}
 
 
-def slug(model):
-    return re.sub(r"[^a-z0-9]+", "-", model.lower()).strip("-") or "cpu"
+def slug(c):
+    """The JSON's name: the model and its widest SIMD, since one model name
+    ("AMD EPYC") covers machines with and without AVX-512."""
+    model = re.sub(r"[^a-z0-9]+", "-", c["model"].lower()).strip("-") or "cpu"
+    widest = next((w for w, f in (("amx", "amx_tile"), ("avx512", "avx512f"), ("avx2", "avx2"))
+                   if f in c["flags"]), "baseline")
+    return f"{model}-{widest}"
 
 
 def run_json(cmd, env=None):
@@ -105,7 +110,7 @@ def measure(args):
         res["vector_env"] = run_json([args.env_python, os.path.join(ROOT, "python", "bench.py"), "--json"])
     res["load_after"] = os.getloadavg()[0]
     os.makedirs(args.out, exist_ok=True)
-    path = os.path.join(args.out, slug(c["model"]) + ".json")
+    path = os.path.join(args.out, slug(c) + ".json")
     with open(path, "w") as f:
         json.dump(res, f, indent=1)
     print(f"wrote {path}", file=sys.stderr)
