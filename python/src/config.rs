@@ -4,7 +4,7 @@
 //! --print-defaults`) loads as it is: `world`, `[worlds]`, `[sim]`, `[task]`
 //! and `[detector]` configure the env with the same keys, defaults and checks as
 //! `skyfollow train`/`eval`; the trainer's sections (`seed`, `[agent]`,
-//! `[train]`, `[servo]`, `[planner]`, `[airsim]`, `[fly]`) are accepted in a file and ignored, so
+//! `[train]`, `[servo]`, `[planner]`, `[guard]`, `[airsim]`, `[fly]`) are accepted in a file and ignored, so
 //! the file a run was trained with gives the env it was trained on. Python
 //! overrides are merged on top as a TOML tree and the whole is parsed once,
 //! so a bad key is named by serde whether it came from the file or a dict.
@@ -19,8 +19,8 @@ use skyfollow_task::{FollowEnv, GroundTruthConfig, GroundTruthDetector, TaskConf
 pub type RustEnv = FollowEnv<EmbeddedSim, GroundTruthDetector>;
 
 /// Sections of a run config that configure skyfollow's trainer, not the env.
-pub const TRAINER_KEYS: [&str; 7] = [
-    "seed", "agent", "train", "servo", "planner", "airsim", "fly",
+pub const TRAINER_KEYS: [&str; 8] = [
+    "seed", "agent", "train", "servo", "planner", "guard", "airsim", "fly",
 ];
 
 /// The env-relevant part of a run config. Defaults are the run config's.
@@ -42,6 +42,7 @@ pub struct EnvConfig {
     train: Option<toml::Value>,
     servo: Option<toml::Value>,
     planner: Option<toml::Value>,
+    guard: Option<toml::Value>,
     airsim: Option<toml::Value>,
     fly: Option<toml::Value>,
 }
@@ -59,6 +60,7 @@ impl Default for EnvConfig {
             train: None,
             servo: None,
             planner: None,
+            guard: None,
             airsim: None,
             fly: None,
         }

@@ -82,14 +82,14 @@ impl Adam {
     pub fn step_flat(&mut self, p: &mut [f32], g: &[f32], max_norm: f64) -> f64 {
         let h = p.len() / 2;
         let sq = |g: &[f32]| crate::simd::wide(|| sum_squares(g));
-        let (a, b) = rayon::join(|| sq(&g[..h]), || sq(&g[h..]));
+        let (a, b) = crate::fused::join(|| sq(&g[..h]), || sq(&g[h..]));
         let norm = (a + b).sqrt();
         let k = self.coefficients(norm, max_norm);
         let (m, v) = (&mut self.m[0], &mut self.v[0]);
         let (p0, p1) = p.split_at_mut(h);
         let (m0, m1) = m.split_at_mut(h);
         let (v0, v1) = v.split_at_mut(h);
-        rayon::join(
+        crate::fused::join(
             || crate::simd::wide(|| k.update(p0, &g[..h], m0, v0)),
             || crate::simd::wide(|| k.update(p1, &g[h..], m1, v1)),
         );

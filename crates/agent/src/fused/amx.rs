@@ -243,7 +243,7 @@ impl PackedA {
         let (a0, a1) = (Mat::rows(w, k), Mat::rows(&w[mh * k..], k));
         // SAFETY: AVX512-BF16 is present (checked by `available`); the halves
         // read disjoint rows and write disjoint blocks.
-        rayon::join(
+        crate::fused::join(
             || unsafe { pack_a(a0, mh, k, d0) },
             || unsafe { pack_a(a1, m - mh, k, d1) },
         );

@@ -164,7 +164,7 @@ pub unsafe fn gemm2(
 ) {
     match split {
         Split::Rows(r) if r > 0 && r < m => {
-            rayon::join(
+            crate::fused::join(
                 || gemm1(prec, r, n, k, dst, acc, lhs, rhs),
                 || {
                     gemm1(
@@ -181,7 +181,7 @@ pub unsafe fn gemm2(
             );
         }
         Split::Cols(c) if c > 0 && c < n => {
-            rayon::join(
+            crate::fused::join(
                 || gemm1(prec, m, c, k, dst, acc, lhs, rhs),
                 || {
                     gemm1(
@@ -229,7 +229,7 @@ pub unsafe fn gemm_ksplit(
     rhs: Mat,
 ) {
     let (d0, d1) = (MatMut::rows(dst, n), MatMut::rows(tmp, n));
-    rayon::join(
+    crate::fused::join(
         || gemm1(prec, m, n, kc, d0, false, lhs, rhs),
         || {
             gemm1(

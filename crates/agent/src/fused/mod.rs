@@ -28,3 +28,22 @@ pub mod update;
 pub use gemm::Prec;
 pub use layout::NetLayout;
 pub use update::{Actor, FusedLearner, UpdateParams};
+
+/// `rayon::join`, run in place on a one-thread pool. Called from outside
+/// the pool (the env loop's `act`, a one-thread training run), rayon hands
+/// both halves to its worker and parks the caller on a futex, a thread
+/// switch each way for no parallelism; the halves write disjoint outputs,
+/// so the order does not change a bit of the result.
+pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    if rayon::current_num_threads() == 1 {
+        (a(), b())
+    } else {
+        rayon::join(a, b)
+    }
+}

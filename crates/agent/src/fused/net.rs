@@ -44,7 +44,7 @@ fn par_images<S: Send>(
 ) {
     let [(b0, n0), (b1, n1)] = halves(b);
     let [s0, s1] = scratch;
-    rayon::join(|| f(0, b0, n0, s0), || f(1, b1, n1, s1));
+    crate::fused::join(|| f(0, b0, n0, s0), || f(1, b1, n1, s1));
 }
 
 /// Grows `v` to at least `n` values (never shrinks: no churn across calls).
@@ -325,7 +325,7 @@ pub fn forward_rest(
             run(0, 1, Split::Rows(half(g.o)));
         } else {
             let [(b0, n0), (b1, n1)] = halves(b);
-            rayon::join(|| run(b0, n0, Split::None), || run(b1, n1, Split::None));
+            crate::fused::join(|| run(b0, n0, Split::None), || run(b1, n1, Split::None));
         }
     }
     // Flatten [C, B, P] -> [B, C * P] (candle's and PyTorch's order per sample).
@@ -360,7 +360,7 @@ pub fn forward_rest(
                     )
                 }
             };
-            rayon::join(|| half(0), || half(HIDDEN));
+            crate::fused::join(|| half(0), || half(HIDDEN));
         }
         // SAFETY: h does not alias the parameters or flat.
         _ => unsafe {
@@ -657,7 +657,7 @@ pub fn backward(
             }
         };
         let [(b0, n0), (b1, n1)] = halves(b);
-        rayon::join(|| run(b0, n0), || run(b1, n1));
+        crate::fused::join(|| run(b0, n0), || run(b1, n1));
     }
     // conv1: weight and bias gradients only, columns recomputed chunk by chunk.
     let g = l.conv[0];
@@ -697,7 +697,7 @@ pub fn backward(
             });
         };
         let [(b0, n0), (b1, n1)] = halves(b);
-        rayon::join(|| run(b0, n0, c0, q0), || run(b1, n1, c1, q1));
+        crate::fused::join(|| run(b0, n0, c0, q0), || run(b1, n1, c1, q1));
         let gw = &mut grad[l.range(Param::Conv1Weight)];
         for ((g, a), c) in gw.iter_mut().zip(&gb.part[0][..oc]).zip(&gb.part[1][..oc]) {
             *g = a + c;
