@@ -180,15 +180,43 @@ impl Agent {
     /// Chooses the action for a stacked u8 observation `[k, H, W]` at global
     /// `step` with the exploration strategy; returns it and whether it was exploratory.
     pub fn act(&mut self, obs: &[u8], step: u64) -> Result<(usize, bool), AgentError> {
+        let (c, _, _) = self.choose(obs, step)?;
+        Ok((c.action, c.explored))
+    }
+
+    /// [`Self::act`], also returning the online Q-values of `obs`, computed
+    /// once (the strategy's own, where it asked for them).
+    pub fn act_with_q(
+        &mut self,
+        obs: &[u8],
+        step: u64,
+    ) -> Result<(usize, bool, Vec<f32>), AgentError> {
+        let (c, q, x) = self.choose(obs, step)?;
+        let q = match q {
+            Some(q) => q,
+            None => self.learner.q_values(&x)?,
+        };
+        Ok((c.action, c.explored, q))
+    }
+
+    /// The strategy's choice, the Q-values if it computed them, and the
+    /// observation as the network takes it.
+    fn choose(
+        &mut self,
+        obs: &[u8],
+        step: u64,
+    ) -> Result<(crate::explore::Choice, Option<Vec<f32>>, Vec<f32>), AgentError> {
         let x = self.to_unit(obs)?;
         let mut src = LazyQ {
             learner: &self.learner,
             obs: &x,
+            q: None,
         };
         let c = self
             .exploration
             .choose(step, self.n_actions, &mut src, &mut self.act_rng)?;
-        Ok((c.action, c.explored))
+        let q = src.q;
+        Ok((c, q, x))
     }
 
     /// The greedy action (evaluation).
@@ -484,11 +512,16 @@ impl Agent {
 struct LazyQ<'a> {
     learner: &'a Learner,
     obs: &'a [f32],
+    /// The Q-values once computed.
+    q: Option<Vec<f32>>,
 }
 
 impl QSource for LazyQ<'_> {
     fn q_values(&mut self) -> Result<Vec<f32>, AgentError> {
-        self.learner.q_values(self.obs)
+        if self.q.is_none() {
+            self.q = Some(self.learner.q_values(self.obs)?);
+        }
+        Ok(self.q.clone().unwrap_or_default())
     }
     fn convergence_errors(&mut self) -> Result<Vec<f32>, AgentError> {
         self.learner.convergence_errors(self.obs)

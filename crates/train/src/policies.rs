@@ -56,7 +56,8 @@ impl<Q: QValues> Policy for Greedy<Q> {
     }
     fn act(&mut self, obs: &Observation, _info: &StepInfo) -> usize {
         let q = self.net.q_values(&obs.data);
-        self.costs = q.iter().map(|v| -v).collect();
+        self.costs.clear();
+        self.costs.extend(q.iter().map(|v| -v));
         skyfollow_agent::explore::argmax(&q)
     }
     fn action_costs(&self) -> Option<&[f32]> {
@@ -166,7 +167,8 @@ pub fn airframe<S: Simulator, D: Detector>(cfg: &RunConfig, env: &FollowEnv<S, D
 
 /// `random`, `servo`, `planner` (privileged: it reads the simulator's
 /// truth, so only the embedded backend has it), or a path to a
-/// `.safetensors` policy (behind the [`Guard`] when `guard.enabled`), for any Env (the in-process one, or `fly`'s over
+/// `.safetensors` policy (behind the [`Guard`] when `guard.enabled`), for
+/// any Env (the in-process one, or `fly`'s over
 /// MAVLink).
 pub fn build_policy<S: Simulator, D: Detector>(
     spec: &str,

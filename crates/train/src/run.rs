@@ -452,15 +452,17 @@ impl Trainer {
             let action = match label {
                 Some(a) if by_teacher => a,
                 _ => {
-                    let mut a = self.agent.act(&obs.data, self.state.step)?.0;
-                    if let Some(g) = guard.as_mut() {
-                        let q = self.agent.q_values(&obs.data)?;
-                        *g.inner_mut() = Chosen {
-                            action: a,
-                            costs: q.iter().map(|v| -v).collect(),
-                        };
-                        a = g.act(&obs, &info);
-                    }
+                    let a = match guard.as_mut() {
+                        Some(g) => {
+                            let (a, _, q) = self.agent.act_with_q(&obs.data, self.state.step)?;
+                            *g.inner_mut() = Chosen {
+                                action: a,
+                                costs: q.iter().map(|v| -v).collect(),
+                            };
+                            g.act(&obs, &info)
+                        }
+                        None => self.agent.act(&obs.data, self.state.step)?.0,
+                    };
                     takeover(teacher.as_deref(), label, a, self.cfg.train.takeover_cost)
                 }
             };

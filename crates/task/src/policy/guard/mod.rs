@@ -9,7 +9,8 @@
 //! action is then flown through [`Drone::step`] for one control period and
 //! braked with the table's hover for `brake_steps` more; an action whose
 //! flight passes within `margin` of something seen (or, with `unknown =
-//! "blocked"`, of space never seen) is unsafe. The follower's action is
+//! "blocked"`, of space never seen), or of the person placed from their box
+//! and walking at the drone at `person_speed`, is unsafe. The follower's action is
 //! kept when it is safe; otherwise the guard takes the safe action the
 //! follower scores best ([`Policy::action_costs`]: a trained follower's
 //! negated Q-values), and with none safe the one that stays passable
@@ -27,6 +28,7 @@ use crate::env::StepInfo;
 use crate::observation::{pixel_span, Observation};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
+use skyfollow_sim::camera::raycast::Rays;
 use skyfollow_sim::drone::{wrap_angle, Drone, FlightModel};
 use skyfollow_sim::VelocityCommand;
 
@@ -72,9 +74,9 @@ pub struct GuardConfig {
     /// up to here.
     pub range: f32,
     /// Every this many rays of a frame (row-major) mark the space they
-    /// passed: neighbours cross the same cells, and the march is the
-    /// guard's main cost (5: a quarter of it, with the same follow rate on
-    /// the validation worlds as 1).
+    /// passed: neighbours cross the same cells, and the walk is the guard's
+    /// main cost (100 validation episodes at 42x42: 27 s with 5, 87 s with
+    /// 1, 17 s without the guard, at the same follow rate).
     pub carve_stride: usize,
     /// The person, placed from their box (bearing, and distance from its
     /// height), is kept clear of too, as if they turned and walked at the
@@ -155,6 +157,8 @@ pub struct Guard<P> {
     overrides: u64,
     /// The frame's rays (scratch).
     rays: Vec<(Vec3, f32, bool)>,
+    /// Each pixel's ray in the body frame (row-major).
+    body: Vec<Vec3>,
 }
 
 impl<P: Policy> Guard<P> {
@@ -174,6 +178,7 @@ impl<P: Policy> Guard<P> {
             last: None,
             overrides: 0,
             rays: Vec::new(),
+            body: Vec::new(),
         }
     }
 
@@ -212,13 +217,17 @@ impl<P: Policy> Guard<P> {
         });
         let (s, c) = yaw.sin_cos();
         let frame = obs.latest();
+        if self.body.len() != w * h {
+            // The camera's own pinhole rays, body frame, once per frame size.
+            self.body = (0..h)
+                .flat_map(|j| (0..w).map(move |i| Rays::body_dir(w, h, focal, i, j)))
+                .collect();
+        }
         let mut rays = std::mem::take(&mut self.rays);
         rays.clear();
         for j in 0..h {
             for i in 0..w {
-                let u = (i as f32 + 0.5 - w as f32 / 2.0) / focal;
-                let v = (j as f32 + 0.5 - h as f32 / 2.0) / focal;
-                let b = Vec3::new(1.0, u, v).normalize();
+                let b = self.body[j * w + i];
                 let dir = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
                 if let Some((x0, x1, y0, y1, before)) = boxed {
                     if (x0..x1).contains(&i) && (y0..y1).contains(&j) {
