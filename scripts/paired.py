@@ -9,6 +9,7 @@ every policy, so the paired difference to a reference policy gets one too),
 and the collision rate with a Wilson 95% interval.
 
     python3 scripts/paired.py test.csv [--reference planner] [--by-layout]
+    python3 scripts/paired.py off.csv on.csv --labels student,student+guard --reference student
 
 Standard library only.
 """
@@ -77,17 +78,21 @@ def main():
     ap.add_argument("--reference", default="planner", help="policy the paired differences are taken to")
     ap.add_argument("--by-layout", action="store_true", help="also a table per layout")
     ap.add_argument("--names", default="", help="policy=short,... renames for the table")
+    ap.add_argument("--labels", default="", help="short,...: one per CSV, naming every row of it (the same policy file with and without the guard, from two evals)")
     a = ap.parse_args()
+    labels = [l for l in a.labels.split(",") if l]
+    if labels and len(labels) != len(a.csv):
+        ap.error(f"--labels {a.labels!r}: {len(labels)} labels for {len(a.csv)} CSVs (expected one per CSV)")
     pairs = [kv for kv in a.names.split(",") if kv]
     bad = [kv for kv in pairs if "=" not in kv]
     if bad:
         ap.error(f"--names {a.names!r}: {bad[0]!r} is not POLICY=SHORT (expected e.g. planner=teacher,runs/x/best.safetensors=student)")
     rename = dict(kv.split("=", 1) for kv in pairs)
     rows = []
-    for path in a.csv:
+    for i, path in enumerate(a.csv):
         with open(path, newline="") as f:
             for r in csv.DictReader(f):
-                r["policy"] = rename.get(r["policy"], r["policy"])
+                r["policy"] = labels[i] if labels else rename.get(r["policy"], r["policy"])
                 rows.append(r)
     policies = list(dict.fromkeys(r["policy"] for r in rows))
     print("\n".join(table(rows, policies, a.reference)))

@@ -145,4 +145,9 @@ fn compare_trains_every_pair_and_writes_its_files() {
     )
     .unwrap();
     assert_eq!(fitted, eval(&["--config", shaped.to_str().unwrap()]));
+    // A config that leaves the shape unset (as configs/guard.toml does)
+    // still takes it from the policy file.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, "[guard]\nenabled = false\n").unwrap();
+    assert_eq!(fitted, eval(&["--config", other.to_str().unwrap()]));
 }

@@ -266,6 +266,38 @@ impl RunConfig {
     /// one dotted key (`task.reward.lost_penalty=1.0`; the value is TOML, a
     /// bare word is a string). Unknown keys are errors that name them.
     pub fn layered(files: &[std::path::PathBuf], overrides: &[String]) -> anyhow::Result<Self> {
+        let (merged, origin) = Self::layered_table(files, overrides)?;
+        let cfg: RunConfig = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        cfg.validate().with_context(|| origin.clone())?;
+        Ok(cfg)
+    }
+
+    /// Whether the layers of [`Self::layered`] name the dotted `key` (e.g.
+    /// `task.actions`) themselves, rather than leaving it to the defaults.
+    pub fn layers_name(
+        files: &[std::path::PathBuf],
+        overrides: &[String],
+        key: &str,
+    ) -> anyhow::Result<bool> {
+        let (merged, _) = Self::layered_table(files, overrides)?;
+        let mut table = &merged;
+        let parts: Vec<&str> = key.split('.').collect();
+        for part in &parts[..parts.len() - 1] {
+            match table.get(*part).and_then(|v| v.as_table()) {
+                Some(t) => table = t,
+                None => return Ok(false),
+            }
+        }
+        Ok(table.contains_key(parts[parts.len() - 1]))
+    }
+
+    /// The layers of [`Self::layered`] merged into one table, and their names.
+    fn layered_table(
+        files: &[std::path::PathBuf],
+        overrides: &[String],
+    ) -> anyhow::Result<(toml::Table, String)> {
         let mut merged = toml::Table::new();
         let mut origin = Vec::new();
         for path in files {
@@ -303,11 +335,7 @@ impl RunConfig {
         } else {
             origin.join(" + ")
         };
-        let cfg: RunConfig = toml::Value::Table(merged)
-            .try_into()
-            .map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
-        cfg.validate().with_context(|| origin.clone())?;
-        Ok(cfg)
+        Ok((merged, origin))
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Self> {

@@ -1,5 +1,5 @@
-//! Policies by name: `random`, `servo`, `planner`, or a trained
-//! `*.safetensors` file.
+//! Policies by name: `random`, `servo`, `planner`, a trained
+//! `*.safetensors` file, or several joined by `+` (an ensemble).
 
 use crate::config::RunConfig;
 use anyhow::Context;
@@ -86,16 +86,67 @@ impl AgentPolicy {
     }
 }
 
-/// The observation shape a policy file was trained on, read from its
-/// metadata; `None` for `random` and `servo`, which fit any shape.
-pub fn policy_obs_shape(spec: &str) -> anyhow::Result<Option<ObsShape>> {
-    if !spec.ends_with(".safetensors") {
-        return Ok(None);
+/// Policy files acting as one: the mean of their Q-values. Students of
+/// different seeds err in different places (their validation curves swing
+/// by 0.1 from one checkpoint to the next), and the mean is steadier than
+/// any one of them.
+pub struct Ensemble(Vec<skyfollow_agent::Policy>);
+
+impl QValues for Ensemble {
+    fn q_values(&self, obs: &[u8]) -> Vec<f32> {
+        let mut sum = QValues::q_values(&self.0[0], obs);
+        for member in &self.0[1..] {
+            for (s, q) in sum.iter_mut().zip(QValues::q_values(member, obs)) {
+                *s += q;
+            }
+        }
+        let n = self.0.len() as f32;
+        sum.iter_mut().for_each(|s| *s /= n);
+        sum
     }
-    let path = Path::new(spec);
-    let (shape, _) = skyfollow_agent::Policy::file_shape(path)
-        .with_context(|| format!("cannot load policy {}", path.display()))?;
-    Ok(Some(shape))
+}
+
+/// The files of a policy spec: one `*.safetensors` path, or several
+/// joined by `+` (an [`Ensemble`]); `None` for a named policy.
+pub fn policy_files(spec: &str) -> Option<Vec<&str>> {
+    let files: Vec<&str> = spec.split('+').collect();
+    files
+        .iter()
+        .all(|f| f.ends_with(".safetensors"))
+        .then_some(files)
+}
+
+/// The one value every file of `spec` holds, read by `read`; an error
+/// naming the first file that differs.
+fn agreed<T: PartialEq>(
+    spec: &str,
+    what: &str,
+    read: impl Fn(&Path) -> anyhow::Result<T>,
+) -> anyhow::Result<Option<T>> {
+    let Some(files) = policy_files(spec) else {
+        return Ok(None);
+    };
+    let first = read(Path::new(files[0]))?;
+    for f in &files[1..] {
+        if read(Path::new(f))? != first {
+            anyhow::bail!(
+                "ensemble {spec}: {f} was trained with another {what} than {}; expected                  members trained alike",
+                files[0]
+            );
+        }
+    }
+    Ok(Some(first))
+}
+
+/// The observation shape a policy file (or every file of an ensemble) was
+/// trained on, read from its metadata; `None` for `random` and `servo`,
+/// which fit any shape.
+pub fn policy_obs_shape(spec: &str) -> anyhow::Result<Option<ObsShape>> {
+    agreed(spec, "observation shape", |path| {
+        let (shape, _) = skyfollow_agent::Policy::file_shape(path)
+            .with_context(|| format!("cannot load policy {}", path.display()))?;
+        Ok(shape)
+    })
 }
 
 /// The policy-file metadata key holding the action table it was trained
@@ -105,22 +156,21 @@ pub const ACTIONS_KEY: &str = "actions";
 /// The action table a policy file was trained with, from its metadata;
 /// `None` for `random`, `servo` and files written before it was recorded.
 pub fn policy_actions(spec: &str) -> anyhow::Result<Option<Vec<ActionSpec>>> {
-    if !spec.ends_with(".safetensors") {
-        return Ok(None);
-    }
-    let path = Path::new(spec);
-    let Some(json) = skyfollow_agent::Policy::file_metadata(path, ACTIONS_KEY)
-        .with_context(|| format!("cannot load policy {}", path.display()))?
-    else {
-        return Ok(None);
-    };
-    let actions: Vec<ActionSpec> = serde_json::from_str(&json).with_context(|| {
-        format!(
-            "{}: metadata `{ACTIONS_KEY}` is not an action table",
-            path.display()
-        )
+    let actions = agreed(spec, "action table", |path| {
+        let Some(json) = skyfollow_agent::Policy::file_metadata(path, ACTIONS_KEY)
+            .with_context(|| format!("cannot load policy {}", path.display()))?
+        else {
+            return Ok(None);
+        };
+        let actions: Vec<ActionSpec> = serde_json::from_str(&json).with_context(|| {
+            format!(
+                "{}: metadata `{ACTIONS_KEY}` is not an action table",
+                path.display()
+            )
+        })?;
+        Ok(Some(actions))
     })?;
-    Ok(Some(actions))
+    Ok(actions.flatten())
 }
 
 /// Makes `cfg` render and encode observations of `shape` (the camera at the
@@ -166,8 +216,9 @@ pub fn airframe<S: Simulator, D: Detector>(cfg: &RunConfig, env: &FollowEnv<S, D
 }
 
 /// `random`, `servo`, `planner` (privileged: it reads the simulator's
-/// truth, so only the embedded backend has it), or a path to a
-/// `.safetensors` policy (behind the [`Guard`] when `guard.enabled`), for
+/// truth, so only the embedded backend has it), a path to a
+/// `.safetensors` policy, or several joined by `+` (an [`Ensemble`];
+/// either behind the [`Guard`] when `guard.enabled`), for
 /// any Env (the in-process one, or `fly`'s over
 /// MAVLink).
 pub fn build_policy<S: Simulator, D: Detector>(
@@ -182,7 +233,10 @@ pub fn build_policy<S: Simulator, D: Detector>(
             let commands: Vec<VelocityCommand> = commands();
             // Without a climb in place the pass-under servo would quietly
             // be the plain one, which crashes where it was asked to pass.
-            if cfg.servo.pass_under && !commands.iter().any(|c| c.forward == 0.0 && c.vertical < 0.0)
+            if cfg.servo.pass_under
+                && !commands
+                    .iter()
+                    .any(|c| c.forward == 0.0 && c.vertical < 0.0)
             {
                 anyhow::bail!(
                     "bad value for `servo.pass_under`: true needs an action that climbs in place \
@@ -214,12 +268,77 @@ pub fn build_policy<S: Simulator, D: Detector>(
                 (camera.width, camera.height),
             )))
         }
-        path if path.ends_with(".safetensors") => {
-            let agent = AgentPolicy::load(Path::new(path), env)?;
+        files if policy_files(files).is_some_and(|f| f.len() == 1) => {
+            let agent = AgentPolicy::load(Path::new(files), env)?;
             Ok(guarded(Box::new(agent), cfg, env))
         }
+        files if policy_files(files).is_some() => {
+            let members = policy_files(files)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|f| AgentPolicy::load(Path::new(f), env).map(|a| a.net))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let ensemble = Greedy::new(files, Ensemble(members));
+            Ok(guarded(Box::new(ensemble), cfg, env))
+        }
         other => anyhow::bail!(
-            "unknown policy {other:?}: expected `random`, `servo`, `planner` or a path to a .safetensors file"
+            "unknown policy {other:?}: expected `random`, `servo`, `planner`, a path to a \
+             .safetensors file, or several joined by `+` (an ensemble)"
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(name: &str) -> String {
+        format!(
+            "{}/../../models/{name}.safetensors",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    }
+
+    fn load(path: &str) -> skyfollow_agent::Policy {
+        let (shape, n) = skyfollow_agent::Policy::file_shape(Path::new(path)).unwrap();
+        skyfollow_agent::Policy::load(Path::new(path), shape, n).unwrap()
+    }
+
+    #[test]
+    fn an_ensemble_scores_the_mean_of_its_members_q_values() {
+        let (a, b) = (model("simple"), model("general"));
+        let (shape, _) = skyfollow_agent::Policy::file_shape(Path::new(&a)).unwrap();
+        let obs: Vec<u8> = (0..shape.frames * shape.height * shape.width)
+            .map(|i| (i * 37 % 251) as u8)
+            .collect();
+        let (qa, qb) = (
+            QValues::q_values(&load(&a), &obs),
+            QValues::q_values(&load(&b), &obs),
+        );
+        assert_ne!(qa, qb);
+        let both = QValues::q_values(&Ensemble(vec![load(&a), load(&b)]), &obs);
+        for ((m, x), y) in both.iter().zip(&qa).zip(&qb) {
+            assert!(
+                (m - (x + y) / 2.0).abs() <= 1e-5 * (1.0 + m.abs()),
+                "{m} {x} {y}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_ensemble_spec_names_its_files_and_checks_they_agree() {
+        let spec = format!("{}+{}", model("simple"), model("hallway"));
+        assert_eq!(policy_files(&spec).map(|f| f.len()), Some(2));
+        assert_eq!(policy_files("servo"), None);
+        assert_eq!(policy_files("a.safetensors+servo"), None);
+        // The shipped followers share their shape and action table.
+        assert!(policy_obs_shape(&spec).unwrap().is_some());
+        assert_eq!(policy_actions(&spec).unwrap().map(|a| a.len()), Some(17));
+        let missing = format!("{}+nowhere.safetensors", model("simple"));
+        let err = policy_obs_shape(&missing).unwrap_err();
+        assert!(
+            format!("{err:#}").contains("nowhere.safetensors"),
+            "{err:#}"
+        );
     }
 }

@@ -3,6 +3,7 @@
 //! [`crate::record::write_gif`]. This is what `skyfollow record` needs, for
 //! any backend and any policy (random, servo, a trained agent).
 
+use crate::images::scene_to_rgb;
 use crate::record::{action_label, StepRecord};
 use skyfollow_sim::Simulator;
 use skyfollow_task::eval::{run_episode, EpisodeStats};
@@ -29,6 +30,7 @@ pub fn record_episode<S: Simulator, D: Detector, P: Policy + ?Sized>(
                 .clone()
                 .unwrap_or_default(),
             bbox: info.detection.as_ref().map(|d| d.bbox),
+            scene: env.last_frame().scene.as_ref().map(scene_to_rgb),
             drone: info.drone,
             person: info.person,
             reward: step.reward,

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 /// on `record` and `export observations`.
 #[derive(Args)]
 pub struct EpisodeArgs {
-    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`).
+    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`; several joined by `+` vote with their mean Q-values).
     #[arg(long)]
     pub policy: String,
     /// World, config and backend, as for `eval`.
@@ -95,20 +95,26 @@ impl TaskArgs {
         Ok(cfg)
     }
 
-    /// [`Self::resolve`] for running `policy`: without `--config`, a policy
-    /// file's observation shape and action table (from its metadata)
-    /// replace the defaults, so `eval --policy models/hallway.safetensors`
-    /// works as it is; with `--config`, an action table that differs from
-    /// the file's is an error.
+    /// Whether `--config` files or `--set` name the dotted `key` themselves.
+    fn names(&self, key: &str) -> anyhow::Result<bool> {
+        RunConfig::layers_name(&self.config, &self.set, key)
+    }
+
+    /// [`Self::resolve`] for running `policy`: a policy file's observation
+    /// shape and action table (from its metadata) replace the defaults
+    /// where `--config` and `--set` leave them unset, so `eval --policy
+    /// models/hallway.safetensors` works as it is, and so does `--config
+    /// configs/guard.toml` beside it; an action table a config sets that
+    /// differs from the file's is an error.
     pub fn resolve_for_policy(&self, policy: &str) -> anyhow::Result<RunConfig> {
         let mut cfg = self.resolve()?;
         if let Some(actions) = skyfollow_train::policies::policy_actions(policy)? {
             if actions != cfg.task.actions {
-                if !self.config.is_empty() {
+                if self.names("task.actions")? {
                     anyhow::bail!(
                         "{policy} was trained with a {}-action table that differs from the \
-                         config's task.actions ({} actions): drop --config to use the file's, \
-                         or give the config it was trained with",
+                         config's task.actions ({} actions): leave task.actions unset to use \
+                         the file's, or give the config it was trained with",
                         actions.len(),
                         cfg.task.actions.len()
                     );
@@ -121,13 +127,24 @@ impl TaskArgs {
                 cfg.validate()?;
             }
         }
-        if self.config.is_empty() {
+        let shape_keys = [
+            "task.observation.stack",
+            "task.observation.width",
+            "task.observation.height",
+            "sim.width",
+            "sim.height",
+        ];
+        let mut shape_set = false;
+        for key in shape_keys {
+            shape_set |= self.names(key)?;
+        }
+        if !shape_set {
             if let Some(shape) = skyfollow_train::policies::policy_obs_shape(policy)? {
                 let o = &cfg.task.observation;
                 if (o.stack, o.height, o.width) != (shape.frames, shape.height, shape.width) {
                     eprintln!(
                         "note: observations {}x{}x{} (camera {}x{}) as {policy} was trained; \
-                         pass --config to set them",
+                         set task.observation to choose them",
                         shape.frames, shape.height, shape.width, shape.width, shape.height
                     );
                     skyfollow_train::policies::fit_observation(&mut cfg, shape);

@@ -11,7 +11,7 @@ use skyfollow_train::setup::build_env;
 /// episodes.
 #[derive(Args)]
 pub struct EvalArgs {
-    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`); several,
+    /// `random`, `servo`, `planner` (privileged: it reads the embedded simulator's truth), or a trained policy file (`*.safetensors`; several joined by `+` vote with their mean Q-values); several,
     /// comma-separated, run on the same episodes and print side by side.
     #[arg(long, value_delimiter = ',', required = true)]
     pub policy: Vec<String>,
@@ -44,7 +44,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     if a.episodes == Some(0) {
         anyhow::bail!("--episodes 0: expected at least 1 episode");
     }
-    // Without --config, the first policy file sets the observation shape.
+    // The first policy file sets the observation shape and action table the
+    // configs leave unset.
     let shape_from = a
         .policy
         .iter()

@@ -28,7 +28,7 @@ pub struct FlyArgs {
     /// position estimate). Without it, fly waits for the pilot to arm.
     #[arg(long)]
     pub arm: bool,
-    /// `servo`, `random` or a trained policy file (`*.safetensors`).
+    /// `servo`, `random` or a trained policy file (`*.safetensors`; several joined by `+` vote with their mean Q-values).
     #[arg(long)]
     pub policy: String,
     /// World, config and the camera backend (`--backend airsim

@@ -27,7 +27,8 @@ const INFO_WIDEST: &str = "action 0: fwd 0.25 right 60";
 
 /// The depth view, upscaled, with the detected box (bright green outline)
 /// and a faint cross at the image centre (where the reward wants the box);
-/// framed red on a collision.
+/// framed red on a collision; beside it the Scene image the detector read,
+/// when the record has one.
 fn depth_panel(rec: &StepRecord, style: &RecordStyle) -> RgbImage {
     let small = depth_to_rgb(&rec.depth, style.depth_max);
     let (w, h) = (
@@ -59,6 +60,36 @@ fn depth_panel(rec: &StepRecord, style: &RecordStyle) -> RgbImage {
     if rec.collided {
         outline(&mut img, (1.0, 1.0), (wf - 2.0, hf - 2.0), 3.0, COLLIDED);
     }
+    match &rec.scene {
+        Some(scene) => beside(&img, &scene_panel(scene, rec.bbox, h)),
+        None => img,
+    }
+}
+
+/// The Scene image the detector read, scaled to `height` (smoothly: it
+/// is a picture, not the agent's pixels), with the box.
+fn scene_panel(scene: &RgbImage, bbox: Option<[f32; 4]>, height: u32) -> RgbImage {
+    let width = (scene.width() as u64 * height as u64 / scene.height().max(1) as u64).max(1);
+    let mut img = resize(scene, width as u32, height, FilterType::Triangle);
+    if let Some(b) = bbox {
+        let (wf, hf) = (img.width() as f32, img.height() as f32);
+        outline(
+            &mut img,
+            (b[0] * wf, b[1] * hf),
+            (b[2] * wf, b[3] * hf),
+            2.0,
+            BOX,
+        );
+    }
+    img
+}
+
+/// `a` and `b` side by side, `GAP` apart, tops aligned.
+fn beside(a: &RgbImage, b: &RgbImage) -> RgbImage {
+    let (w, h) = (a.width() + GAP + b.width(), a.height().max(b.height()));
+    let mut img = RgbImage::from_pixel(w, h, BACKGROUND);
+    overlay(&mut img, a, 0, 0);
+    overlay(&mut img, b, (a.width() + GAP) as i64, 0);
     img
 }
 

@@ -1,6 +1,7 @@
 //! Recordings of one episode as an animated GIF, like the article's
 //! Figures 10 and 11: per step, the drone's first-person depth view (grey,
-//! near dark) with the detected box drawn on it, next to the top-down map
+//! near dark) with the detected box drawn on it (and, for a detector that
+//! reads the Scene image, that image with the same box), next to the top-down map
 //! with the drone's and the person's trails, and the step, reward, return,
 //! action and detection status printed on the frame.
 //!
@@ -39,6 +40,9 @@ pub struct StepRecord {
     /// The detected box, `[x_min, y_min, x_max, y_max]` normalised to the
     /// image; `None`: the person is lost.
     pub bbox: Option<[f32; 4]>,
+    /// The Scene (RGB) image the detector read, when it reads one (e.g.
+    /// `ssdlite`); drawn beside the depth view with the same box.
+    pub scene: Option<RgbImage>,
     pub drone: Pose,
     /// The person's ground-truth pose, when the backend knows it.
     pub person: Option<Pose>,

@@ -24,6 +24,7 @@ fn record(step: usize) -> StepRecord {
         step,
         depth,
         bbox: (step != 2).then_some([bx, 20.0 / 84.0, bx + 12.0 / 84.0, 70.0 / 84.0]),
+        scene: None,
         drone: Pose {
             position: Vec3::new(1.0 + step as f32 * 0.3, 1.5, -1.5),
             ..Pose::default()
@@ -108,6 +109,28 @@ fn the_frame_shows_the_box_the_text_and_the_map() {
     let lost = render_frame(&record(2), &map, &style).unwrap();
     assert_eq!(lost.pixels().filter(|q| **q == BOX).count(), 0);
     assert!(tinted(&lost, orange) > 20, "'person lost' is missing");
+}
+
+#[test]
+fn a_scene_image_is_drawn_beside_the_depth_view_with_the_box() {
+    let style = RecordStyle::default();
+    let map = plain_map(&[]);
+    let plain = render_frame(&record(1), &map, &style).unwrap();
+    let mut rec = record(1);
+    let sky = Rgb([120, 160, 230]);
+    // 300x300, as SSDLite reads it: scaled to the depth view's 252 px.
+    rec.scene = Some(RgbImage::from_pixel(300, 300, sky));
+    let img = render_frame(&rec, &map, &style).unwrap();
+    assert_eq!(img.width(), plain.width() + GAP + 252);
+    let count = |img: &RgbImage, p: Rgb<u8>| img.pixels().filter(|q| **q == p).count();
+    assert!(count(&img, sky) > 200 * 200, "the scene is missing");
+    // The box outline, once on each view.
+    let boxes = count(&plain, BOX);
+    assert!(
+        count(&img, BOX) >= 2 * boxes - boxes / 10,
+        "{} {boxes}",
+        count(&img, BOX)
+    );
 }
 
 #[test]
