@@ -64,7 +64,9 @@ pub struct SsdliteConfig {
     /// `$XDG_CACHE_HOME/skyfollow/models` or `~/.cache/skyfollow/models`),
     /// where `skyfollow models fetch ssdlite` puts it.
     pub model: Option<PathBuf>,
-    /// Lowest score reported. Default 0.5.
+    /// Lowest score reported. Default 0.3, not the Object Detection API's
+    /// 0.5: on the simulator's frames it finds more of the person at no
+    /// measured cost in false boxes (docs/detectors.md, "The threshold").
     pub score_threshold: f32,
     /// Non-maximum suppression drops a box whose IoU with a better box of
     /// the same class is above this. Default 0.6 (the SSDLite pipeline's).
@@ -82,6 +84,13 @@ pub struct SsdliteConfig {
     /// Divisors of `(ty, tx, th, tw)` before decoding. Default
     /// `[10, 10, 5, 5]` (the Object Detection API's Faster R-CNN box coder).
     pub box_scale_factors: [f32; 4],
+    /// Also run on the central `1/zoom` of each side, magnified to the
+    /// network's input, and merge the boxes ([`crate::zoom`]): the
+    /// followed person is kept near the centre, and from about 4 m on is
+    /// smaller than the smallest anchors. Costs a second pass. Default 2
+    /// (recall on Simple's flown frames 0.82 -> 0.91, docs/detectors.md);
+    /// 1 is off.
+    pub zoom: f32,
     /// Graph cut; see [`GraphConfig`].
     pub graph: GraphConfig,
     /// Anchor generator; see [`AnchorConfig`].
@@ -92,13 +101,14 @@ impl Default for SsdliteConfig {
     fn default() -> Self {
         Self {
             model: None,
-            score_threshold: 0.5,
+            score_threshold: 0.3,
             iou_threshold: 0.6,
             max_detections: 100,
             labels: vec!["person".into()],
             classes: vec!["person".into()],
             score_converter: ScoreConverter::Sigmoid,
             box_scale_factors: [10.0, 10.0, 5.0, 5.0],
+            zoom: 2.0,
             graph: GraphConfig::default(),
             anchors: AnchorConfig::default(),
         }
@@ -139,6 +149,12 @@ impl SsdliteConfig {
             return Err(format!(
                 "bad value for `box_scale_factors`: {:?}: expected four positive numbers",
                 self.box_scale_factors
+            ));
+        }
+        if !(self.zoom >= 1.0 && self.zoom <= 8.0) {
+            return Err(format!(
+                "bad value for `zoom`: {}: expected a number from 1 (off) to 8",
+                self.zoom
             ));
         }
         if self.graph.width == 0 || self.graph.height == 0 {

@@ -25,6 +25,7 @@ pub mod quality;
 #[cfg(feature = "ssdlite")]
 pub mod ssdlite;
 pub mod testing;
+pub mod zoom;
 
 use std::path::{Path, PathBuf};
 

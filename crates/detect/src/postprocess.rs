@@ -331,6 +331,7 @@ mod tests {
         config.labels = vec!["person".into(), "car".into()];
         config.classes = vec!["car".into()];
         config.score_converter = ScoreConverter::Softmax;
+        config.score_threshold = 0.5;
         let pp = Postprocessor::with_anchors(anchors, &config).unwrap();
         let encodings = [0.0; 12];
         // anchor 0: person wins; anchor 2: car wins with softmax 0.844.

@@ -27,6 +27,10 @@ pub struct SsdliteDetector {
     post: Postprocessor,
     width: usize,
     height: usize,
+    /// [`SsdliteConfig::zoom`], and what merging needs.
+    zoom: f32,
+    iou_threshold: f32,
+    max_detections: usize,
     /// Reused input buffer, so a frame allocates only tract's tensors.
     input: Vec<f32>,
 }
@@ -66,6 +70,9 @@ impl SsdliteDetector {
             post,
             width: g.width,
             height: g.height,
+            zoom: config.zoom,
+            iou_threshold: config.iou_threshold,
+            max_detections: config.max_detections,
             input: Vec::new(),
         };
         // One run on a grey frame checks the output shapes against the
@@ -83,8 +90,26 @@ impl SsdliteDetector {
         Ok(detector)
     }
 
-    /// Detections in an RGB(A) image of any size, boxes normalised to it.
+    /// Detections in an RGB(A) image of any size, boxes normalised to it
+    /// (and in its magnified centre, with `zoom`).
     pub fn detect_image(&mut self, image: &Image<u8>) -> Result<Vec<Detection>, DetectError> {
+        let whole = self.run(image)?;
+        if self.zoom <= 1.0 {
+            return Ok(whole);
+        }
+        let (crop, window) = crate::zoom::centre_crop(image, self.zoom);
+        let centre = self.run(&crop)?;
+        Ok(crate::zoom::merge(
+            whole,
+            centre,
+            window,
+            self.iou_threshold,
+            self.max_detections,
+        ))
+    }
+
+    /// One pass of the network and the post-processing over `image`.
+    fn run(&mut self, image: &Image<u8>) -> Result<Vec<Detection>, DetectError> {
         preprocess_into(image, self.width, self.height, &mut self.input)
             .map_err(DetectError::Other)?;
         let input = Tensor::from_shape(&[1, self.height, self.width, 3], &self.input)

@@ -47,7 +47,7 @@ pub struct DetectArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-    /// Lowest score reported [default: the configuration's, 0.5].
+    /// Lowest score reported [default: the configuration's, 0.3].
     #[arg(long, value_name = "SCORE")]
     score_threshold: Option<f32>,
     #[command(flatten)]

@@ -64,20 +64,23 @@ impl GroundTruthConfig {
 }
 
 /// The `ssdlite` noise profile: SSDLite-MobileNetV2's errors on the embedded
-/// worlds' Scene images at 300x300 (score threshold 0.5), measured with
-/// `skyfollow bench detect --detector ssdlite --world W --frames 200` on
-/// Simple and Hallway, 400 frames flown by the servo, pooled
-/// (docs/detectors.md, "Calibrated noise"): the miss rate is one minus the
-/// recall of each distance band (a box below IoU 0.5 counts as a miss;
-/// beyond 8 m, 14 of 15 missed), the jitter the RMS of the matched boxes'
-/// edge errors (0.073 to 0.085 by world and band), and the false positives
-/// the rate of boxes on frames without the person (none on 4 such frames).
-/// Under 4 m 264 of 322 frames were missed, at 4-8 m 47 of 59.
+/// worlds' Scene images of the human figure (`sim.figure = "full"`) at
+/// 300x300, with the detector's defaults (score threshold 0.3, the centre
+/// magnified twice), measured with `skyfollow bench detect --detector
+/// ssdlite --world W --frames 200` on Simple and Hallway, 400 frames flown
+/// by the servo, pooled (docs/detectors.md, "Calibrated noise"): the miss
+/// rate is one minus the recall of each distance band (a box below IoU 0.5
+/// counts as a miss): under 4 m 31 of 322 frames missed, at 4-8 m 12 of
+/// 59, beyond 8 m 6 of 15; the jitter the matched boxes' RMS edge error
+/// (0.051 to 0.062 by world and band under 8 m); no false positives (none
+/// on 600 frames looking away from the person, `bench detect --placed`).
+/// Before the figure (the capsules, threshold 0.5) it missed 0.82 under 4
+/// m, 0.80 at 4-8 m and 0.93 beyond, with a jitter of 0.08.
 pub fn ssdlite_noise() -> NoiseConfig {
     NoiseConfig {
-        miss_prob: 0.93,
-        miss_prob_by_distance: vec![[4.0, 0.82], [8.0, 0.80]],
-        jitter: 0.08,
+        miss_prob: 0.4,
+        miss_prob_by_distance: vec![[4.0, 0.1], [8.0, 0.2]],
+        jitter: 0.055,
         false_positive_prob: 0.0,
     }
 }
