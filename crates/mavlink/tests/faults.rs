@@ -413,8 +413,13 @@ fn dropped_and_delayed_packets_still_fly_the_flight() {
             ..Faults::default()
         }),
     );
+    // Heartbeat loss is `a_cut_link...`'s test: here a longer timeout keeps
+    // three 1 Hz heartbeats lost in a row (drops, or the real-time world's
+    // threads starved on a loaded machine: seen once in CI) from ending
+    // the flight this test is about.
     let cfg = FlyConfig {
         command_attempts: 6,
+        heartbeat_timeout_s: 8.0,
         ..FlyConfig::default()
     };
     let flight = r.flight(r.camera(), cfg, true);
