@@ -191,11 +191,12 @@ impl Postprocessor {
                 }
             }
         }
-        Ok(non_max_suppression(
-            candidates,
-            self.iou_threshold,
-            self.max_detections,
-        ))
+        Ok(self.suppress(candidates))
+    }
+
+    /// [`non_max_suppression`] with this configuration's thresholds.
+    pub fn suppress(&self, candidates: Vec<Detection>) -> Vec<Detection> {
+        non_max_suppression(candidates, self.iou_threshold, self.max_detections)
     }
 }
 

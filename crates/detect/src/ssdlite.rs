@@ -27,10 +27,8 @@ pub struct SsdliteDetector {
     post: Postprocessor,
     width: usize,
     height: usize,
-    /// [`SsdliteConfig::zoom`], and what merging needs.
+    /// [`SsdliteConfig::zoom`].
     zoom: f32,
-    iou_threshold: f32,
-    max_detections: usize,
     /// Reused input buffer, so a frame allocates only tract's tensors.
     input: Vec<f32>,
 }
@@ -71,8 +69,6 @@ impl SsdliteDetector {
             width: g.width,
             height: g.height,
             zoom: config.zoom,
-            iou_threshold: config.iou_threshold,
-            max_detections: config.max_detections,
             input: Vec::new(),
         };
         // One run on a grey frame checks the output shapes against the
@@ -99,13 +95,9 @@ impl SsdliteDetector {
         }
         let (crop, window) = crate::zoom::centre_crop(image, self.zoom);
         let centre = self.run(&crop)?;
-        Ok(crate::zoom::merge(
-            whole,
-            centre,
-            window,
-            self.iou_threshold,
-            self.max_detections,
-        ))
+        Ok(self
+            .post
+            .suppress(crate::zoom::merge(whole, centre, window)))
     }
 
     /// One pass of the network and the post-processing over `image`.

@@ -1,11 +1,11 @@
 //! A second look at the image's centre, magnified: the followed person is
 //! kept near the centre, and from about 4 m on is smaller than SSD's
 //! smallest anchors (0.2 of the input side), where SSDLite rarely finds
-//! them (docs/detectors.md, "The centre, magnified"). The detector runs on
-//! the whole image and on [`centre_crop`]; [`merge`] maps the crop's boxes
-//! back and keeps the best of overlapping ones.
+//! them (docs/detectors.md, "The threshold, and the centre magnified"). The
+//! detector runs on the whole image and on [`centre_crop`]; [`merge`] maps
+//! the crop's boxes back, and non-maximum suppression then keeps the best
+//! of overlapping ones.
 
-use crate::postprocess::non_max_suppression;
 use skyfollow_sim::Image;
 use skyfollow_task::detector::Detection;
 
@@ -41,15 +41,8 @@ pub fn centre_crop(image: &Image<u8>, zoom: f32) -> (Image<u8>, [f32; 4]) {
 /// crop's edge is dropped (it is cut there; the whole image's pass sees
 /// that person), and so is one lying mostly inside a box of the whole
 /// image (a part of a person found whole: the magnified torso); the
-/// others are mapped into the image, and non-maximum suppression keeps
-/// the best of the overlapping ones.
-pub fn merge(
-    mut whole: Vec<Detection>,
-    crop: Vec<Detection>,
-    window: [f32; 4],
-    iou_threshold: f32,
-    max_detections: usize,
-) -> Vec<Detection> {
+/// others are mapped into the image. The caller suppresses overlaps.
+pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
     /// Of the crop's side.
     const EDGE: f32 = 0.02;
     /// Of the crop box's area.
@@ -75,7 +68,7 @@ pub fn merge(
             whole.push(Detection { bbox, ..d });
         }
     }
-    non_max_suppression(whole, iou_threshold, max_detections)
+    whole
 }
 
 /// The area two boxes share.
@@ -88,6 +81,7 @@ fn overlap(a: &[f32; 4], b: &[f32; 4]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::postprocess::non_max_suppression;
 
     fn person(score: f32, bbox: [f32; 4]) -> Detection {
         Detection {
@@ -141,7 +135,7 @@ mod tests {
             person(0.5, [0.1, 0.6, 0.2, 0.8]),
             person(0.45, [0.1, 0.62, 0.2, 0.8]),
         ];
-        let got = merge(whole, crop, window, 0.6, 100);
+        let got = non_max_suppression(merge(whole, crop, window), 0.6, 100);
         let scores: Vec<f32> = got.iter().map(|d| d.score).collect();
         assert_eq!(scores, [0.6, 0.5, 0.4], "{got:?}");
         assert_eq!(got[1].bbox, [0.3, 0.55, 0.35, 0.65]);

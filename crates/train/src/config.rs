@@ -274,23 +274,27 @@ impl RunConfig {
         Ok(cfg)
     }
 
-    /// Whether the layers of [`Self::layered`] name the dotted `key` (e.g.
-    /// `task.actions`) themselves, rather than leaving it to the defaults.
+    /// Whether the layers of [`Self::layered`] name any of the dotted
+    /// `keys` (e.g. `task.actions`) themselves, rather than leaving them
+    /// to the defaults.
     pub fn layers_name(
         files: &[std::path::PathBuf],
         overrides: &[String],
-        key: &str,
+        keys: &[&str],
     ) -> anyhow::Result<bool> {
         let (merged, _) = Self::layered_table(files, overrides)?;
-        let mut table = &merged;
-        let parts: Vec<&str> = key.split('.').collect();
-        for part in &parts[..parts.len() - 1] {
-            match table.get(*part).and_then(|v| v.as_table()) {
-                Some(t) => table = t,
-                None => return Ok(false),
+        let named = |key: &str| {
+            let mut table = &merged;
+            let parts: Vec<&str> = key.split('.').collect();
+            for part in &parts[..parts.len() - 1] {
+                match table.get(*part).and_then(|v| v.as_table()) {
+                    Some(t) => table = t,
+                    None => return false,
+                }
             }
-        }
-        Ok(table.contains_key(parts[parts.len() - 1]))
+            table.contains_key(parts[parts.len() - 1])
+        };
+        Ok(keys.iter().any(|k| named(k)))
     }
 
     /// The layers of [`Self::layered`] merged into one table, and their names.

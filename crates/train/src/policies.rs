@@ -130,7 +130,8 @@ fn agreed<T: PartialEq>(
     for f in &files[1..] {
         if read(Path::new(f))? != first {
             anyhow::bail!(
-                "ensemble {spec}: {f} was trained with another {what} than {}; expected                  members trained alike",
+                "ensemble {spec}: {f} was trained with another {what} than {}; expected \
+                 members trained alike",
                 files[0]
             );
         }
@@ -268,23 +269,25 @@ pub fn build_policy<S: Simulator, D: Detector>(
                 (camera.width, camera.height),
             )))
         }
-        files if policy_files(files).is_some_and(|f| f.len() == 1) => {
-            let agent = AgentPolicy::load(Path::new(files), env)?;
-            Ok(guarded(Box::new(agent), cfg, env))
-        }
-        files if policy_files(files).is_some() => {
-            let members = policy_files(files)
-                .unwrap_or_default()
+        spec => {
+            let Some(files) = policy_files(spec) else {
+                anyhow::bail!(
+                    "unknown policy {spec:?}: expected `random`, `servo`, `planner`, a path to a \
+                     .safetensors file, or several joined by `+` (an ensemble)"
+                );
+            };
+            let mut members = files
                 .into_iter()
-                .map(|f| AgentPolicy::load(Path::new(f), env).map(|a| a.net))
+                .map(|f| AgentPolicy::load(Path::new(f), env))
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            let ensemble = Greedy::new(files, Ensemble(members));
-            Ok(guarded(Box::new(ensemble), cfg, env))
+            let policy: Box<dyn Policy> = if members.len() == 1 {
+                Box::new(members.remove(0))
+            } else {
+                let nets = members.into_iter().map(|m| m.net).collect();
+                Box::new(Greedy::new(spec, Ensemble(nets)))
+            };
+            Ok(guarded(policy, cfg, env))
         }
-        other => anyhow::bail!(
-            "unknown policy {other:?}: expected `random`, `servo`, `planner`, a path to a \
-             .safetensors file, or several joined by `+` (an ensemble)"
-        ),
     }
 }
 

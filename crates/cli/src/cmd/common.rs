@@ -95,9 +95,10 @@ impl TaskArgs {
         Ok(cfg)
     }
 
-    /// Whether `--config` files or `--set` name the dotted `key` themselves.
-    fn names(&self, key: &str) -> anyhow::Result<bool> {
-        RunConfig::layers_name(&self.config, &self.set, key)
+    /// Whether `--config` files or `--set` name any of the dotted `keys`
+    /// themselves.
+    fn names(&self, keys: &[&str]) -> anyhow::Result<bool> {
+        RunConfig::layers_name(&self.config, &self.set, keys)
     }
 
     /// [`Self::resolve`] for running `policy`: a policy file's observation
@@ -110,7 +111,7 @@ impl TaskArgs {
         let mut cfg = self.resolve()?;
         if let Some(actions) = skyfollow_train::policies::policy_actions(policy)? {
             if actions != cfg.task.actions {
-                if self.names("task.actions")? {
+                if self.names(&["task.actions"])? {
                     anyhow::bail!(
                         "{policy} was trained with a {}-action table that differs from the \
                          config's task.actions ({} actions): leave task.actions unset to use \
@@ -134,11 +135,7 @@ impl TaskArgs {
             "sim.width",
             "sim.height",
         ];
-        let mut shape_set = false;
-        for key in shape_keys {
-            shape_set |= self.names(key)?;
-        }
-        if !shape_set {
+        if !self.names(&shape_keys)? {
             if let Some(shape) = skyfollow_train::policies::policy_obs_shape(policy)? {
                 let o = &cfg.task.observation;
                 if (o.stack, o.height, o.width) != (shape.frames, shape.height, shape.width) {
