@@ -24,6 +24,12 @@ import numpy as np
 
 #: The policy file's ``format`` metadata (``POLICY_FORMAT`` in crates/agent).
 FORMAT = "skyfollow-d3qn-policy"
+#: A packed ensemble's (``skyfollow pack``, ``crates/agent/src/ensemble.rs``):
+#: ``members`` networks under the tensor prefixes ``m0.``, ``m1.``, ...,
+#: flown as the mean of their Q-values.
+ENSEMBLE_FORMAT = "skyfollow-d3qn-ensemble"
+#: The most members an ensemble file may hold (``ensemble::MAX_MEMBERS``).
+MAX_MEMBERS = 32
 #: ``(out_channels, kernel, stride)`` of each convolution (``qnet::CONV_LAYERS``).
 CONV_LAYERS = ((32, 8, 4), (64, 4, 2), (64, 3, 1))
 #: Width of each stream's hidden layer (``qnet::HIDDEN``).
@@ -101,10 +107,11 @@ class Policy:
         obs, reward, terminated, truncated, info = env.step(policy.act(obs))
     """
 
-    def __init__(self, path: str, metadata: dict[str, str], params: dict[str, np.ndarray]):
+    def __init__(self, path: str, metadata: dict[str, str], members: list[dict[str, np.ndarray]]):
         self.path = path
         self.metadata = metadata
-        self._p = params
+        #: Each network's tensors: one, or a packed ensemble's members.
+        self._members = members
         #: ``(frames, height, width)`` of one observation.
         self.observation_shape = tuple(int(metadata[k]) for k in ("frames", "height", "width"))
         #: The action table: ``(forward m/s, vertical m/s NED, yaw rate deg/s)``
@@ -119,9 +126,18 @@ class Policy:
         expected if it is not a skyfollow policy (``OSError`` if unreadable)."""
         path = os.fspath(path)
         meta, tensors = _read_safetensors(path)
-        if meta.get("format") != FORMAT:
+        if meta.get("format") == FORMAT:
+            prefixes = [""]
+        elif meta.get("format") == ENSEMBLE_FORMAT:
+            m = meta.get("members", "missing")
+            if not (m.isdigit() and 2 <= int(m) <= MAX_MEMBERS):
+                raise ValueError(f"{path}: metadata `members` = {m!r}, expected a count from 2 "
+                                 f"to {MAX_MEMBERS}")
+            prefixes = [f"m{i}." for i in range(int(m))]
+        else:
             raise ValueError(f"{path}: not a skyfollow D3QN policy "
-                             f"(format {meta.get('format')!r}, expected {FORMAT!r})")
+                             f"(format {meta.get('format')!r}, expected {FORMAT!r} or "
+                             f"{ENSEMBLE_FORMAT!r})")
         try:
             k, h, w, n = (int(meta[key]) for key in ("frames", "height", "width", "n_actions"))
         except (KeyError, ValueError):
@@ -143,13 +159,13 @@ class Policy:
         if want is None:
             raise ValueError(f"{path}: observations {k}x{h}x{w} are too small for the network "
                              "(expected at least 36x36)")
-        for name, shape in want.items():
+        for name, shape in ((p + n, s) for p in prefixes for n, s in want.items()):
             if name not in tensors:
                 raise ValueError(f"{path}: tensor {name!r} missing")
             if tensors[name].shape != shape:
                 raise ValueError(f"{path}: tensor {name!r} has shape {list(tensors[name].shape)}, "
                                  f"expected {list(shape)}")
-        return cls(path, meta, {name: tensors[name] for name in want})
+        return cls(path, meta, [{n: tensors[p + n] for n in want} for p in prefixes])
 
     @staticmethod
     def _param_shapes(k: int, h: int, w: int, n: int) -> dict[str, tuple] | None:
@@ -189,19 +205,27 @@ class Policy:
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """float32 Q-values: ``(n_actions,)`` for one observation, ``(N,
-        n_actions)`` for a batch."""
+        n_actions)`` for a batch; a packed ensemble's are its members' mean."""
         x, single = self._input(obs)
+        q = self._d3qn(self._members[0], x)
+        for p in self._members[1:]:
+            q = q + self._d3qn(p, x)
+        q = (q / np.float32(len(self._members))).astype(np.float32)
+        return q[0] if single else q
+
+    @staticmethod
+    def _d3qn(p: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+        """One network's Q-values of the scaled input ``x`` ``[N, k, H, W]``."""
         for i, (_, _, stride) in enumerate(CONV_LAYERS, 1):
-            x = np.maximum(_conv(x, self._p[f"conv{i}.weight"], self._p[f"conv{i}.bias"], stride), 0)
+            x = np.maximum(_conv(x, p[f"conv{i}.weight"], p[f"conv{i}.bias"], stride), 0)
         x = x.reshape(len(x), -1)
 
         def stream(name):
-            h = np.maximum(_dense(x, self._p[f"{name}1.weight"], self._p[f"{name}1.bias"]), 0)
-            return _dense(h, self._p[f"{name}2.weight"], self._p[f"{name}2.bias"])
+            h = np.maximum(_dense(x, p[f"{name}1.weight"], p[f"{name}1.bias"]), 0)
+            return _dense(h, p[f"{name}2.weight"], p[f"{name}2.bias"])
 
         a = stream("adv")
-        q = (stream("value") + (a - a.mean(axis=1, keepdims=True))).astype(np.float32)
-        return q[0] if single else q
+        return (stream("value") + (a - a.mean(axis=1, keepdims=True))).astype(np.float32)
 
     def act(self, obs: np.ndarray) -> int | np.ndarray:
         """The greedy action (an int; int64 array for a batch)."""
@@ -225,4 +249,5 @@ class Policy:
 
     def __repr__(self) -> str:
         k, h, w = self.observation_shape
-        return f"Policy({self.path!r}, {k}x{h}x{w}, {self.n_actions} actions)"
+        members = f", {len(self._members)} members" if len(self._members) > 1 else ""
+        return f"Policy({self.path!r}, {k}x{h}x{w}, {self.n_actions} actions{members})"

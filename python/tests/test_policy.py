@@ -33,7 +33,7 @@ from conftest import require_cargo
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 MODELS = sorted((ROOT / "models").glob("*.safetensors"))
 #: The world each shipped follower is flown in here.
-WORLDS = {"simple": "simple", "hallway": "hallway", "general": "generated"}
+WORLDS = {"simple": "simple", "hallway": "hallway", "general": "generated", "follower": "generated"}
 TOL_REL = 1e-4
 STEPS = 120
 SEED = 1000
@@ -135,7 +135,8 @@ def test_a_larger_network_computes_the_rust_q_values(skyfollow_bin, tmp_path):
 
 
 def test_bad_files_and_observations_are_named(tmp_path):
-    meta = skyfollow.Policy.load(MODELS[0]).metadata
+    meta = skyfollow.Policy.load(ROOT / "models" / "simple.safetensors").metadata
+    ensemble = skyfollow.Policy.load(ROOT / "models" / "follower.safetensors").metadata
     conv1 = {"conv1.weight": np.zeros((32, 4, 8, 9), np.float32)}
     for name, content, named in [
         ("missing.safetensors", safetensors(meta), "tensor 'conv1.weight' missing"),
@@ -146,6 +147,8 @@ def test_bad_files_and_observations_are_named(tmp_path):
         ("short.safetensors", b"abc", "not a safetensors file"),
         ("notes.safetensors", b"\x02\0\0\0\0\0\0\0{}", "not a skyfollow D3QN policy"),
         ("huge.safetensors", b"\xff" * 16, "not a safetensors file"),
+        ("members.safetensors", safetensors({**ensemble, "members": "40"}), "`members` = '40'"),
+        ("member.safetensors", safetensors(ensemble, conv1), "tensor 'm0.conv1.weight' missing"),
     ]:
         bad = tmp_path / name
         bad.write_bytes(content)
@@ -154,7 +157,7 @@ def test_bad_files_and_observations_are_named(tmp_path):
         assert name in str(e.value)
     with pytest.raises(FileNotFoundError):
         skyfollow.Policy.load(tmp_path / "none.safetensors")
-    policy = skyfollow.Policy.load(MODELS[0])
+    policy = skyfollow.Policy.load(ROOT / "models" / "simple.safetensors")
     for obs in [np.zeros((4, 42, 42)), np.zeros((4, 84, 84), np.uint8), np.zeros((2, 2, 4, 42, 42), np.uint8)]:
         with pytest.raises(ValueError, match=r"expected uint8 of shape \(4, 42, 42\)"):
             policy.q_values(obs)

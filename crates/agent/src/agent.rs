@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 /// Metadata key values marking a skyfollow policy file.
-const POLICY_FORMAT: &str = "skyfollow-d3qn-policy";
+pub(crate) const POLICY_FORMAT: &str = "skyfollow-d3qn-policy";
 const CHECKPOINT_VERSION: u32 = 1;
 
 /// A D3QN agent: networks, optimizer, replay buffer, exploration and RNGs.
@@ -34,6 +34,9 @@ pub struct Agent {
     extra_meta: Vec<(String, String)>,
     /// Each action's mirror twin, for `mirror_probability`.
     twin: Option<Vec<u32>>,
+    /// The Polyak average of the online weights (`average_tau > 0`), in
+    /// [`PARAM_NAMES`] order.
+    average: Option<Vec<Vec<f32>>>,
 }
 
 /// Serialisable ChaCha8 position.
@@ -101,6 +104,11 @@ impl Agent {
         let learner = Learner::new(&cfg, shape, n_actions, kind, &mut stream(seed, 0))?;
         let exploration = crate::explore::from_config(&cfg.exploration, total_steps)?;
         let replay = ReplayBuffer::new(shape.frames, shape.frame_len(), cfg.buffer_size);
+        let average = if cfg.average_tau > 0.0 {
+            Some(learner.params(Net::Online)?)
+        } else {
+            None
+        };
         Ok(Self {
             cfg,
             shape,
@@ -114,6 +122,7 @@ impl Agent {
             batch: Batch::default(),
             extra_meta: Vec::new(),
             twin: None,
+            average,
         })
     }
 
@@ -327,6 +336,12 @@ impl Agent {
             }
             let s = self.learner.update(&self.batch)?;
             self.exploration.observe_td_errors(&s.td_errors);
+            if let Some(avg) = &mut self.average {
+                let tau = self.cfg.average_tau as f32;
+                for (a, p) in avg.iter_mut().zip(self.learner.params(Net::Online)?) {
+                    a.iter_mut().zip(p).for_each(|(a, p)| *a += tau * (p - *a));
+                }
+            }
             stats = Some(s);
         }
         if let TargetUpdate::Hard { every } = self.cfg.target_update {
@@ -376,10 +391,24 @@ impl Agent {
         meta
     }
 
-    /// Saves the online network as a policy file (safetensors with the obs
-    /// shape and action count in its metadata), atomically.
+    /// Saves the policy as a policy file (safetensors with the obs shape
+    /// and action count in its metadata), atomically: the online network,
+    /// or its average with `average_tau > 0`.
     pub fn save_weights(&self, path: &Path) -> Result<(), AgentError> {
-        save_f32_tensors(path, &self.net_tensors(Net::Online)?, self.policy_meta())
+        let tensors = match &self.average {
+            Some(avg) => self.named(avg.clone())?,
+            None => self.net_tensors(Net::Online)?,
+        };
+        save_f32_tensors(path, &tensors, self.policy_meta())
+    }
+
+    /// The averaged network as a [`Policy`] (`None` when `average_tau` is
+    /// 0): what [`Self::save_weights`] writes, for evaluating it in place.
+    pub fn averaged_policy(&self) -> Result<Option<Policy>, AgentError> {
+        self.average
+            .as_ref()
+            .map(|avg| Policy::from_params(self.shape, self.n_actions, avg))
+            .transpose()
     }
 
     /// Writes a checkpoint into `dir` (created if needed): `online.safetensors`,
@@ -399,6 +428,13 @@ impl Agent {
             &self.net_tensors(Net::Target)?,
             meta.clone(),
         )?;
+        if let Some(avg) = &self.average {
+            save_f32_tensors(
+                &dir.join("average.safetensors"),
+                &self.named(avg.clone())?,
+                meta.clone(),
+            )?;
+        }
         let shapes = param_shapes(self.shape, self.n_actions)?;
         save_f32_tensors(
             &dir.join("optimizer.safetensors"),
@@ -480,6 +516,20 @@ impl Agent {
             let p = read_params(&read(&path)?, &path.display().to_string(), &shapes)?;
             self.learner.set_params(which, &p)?;
         }
+        if self.average.is_some() {
+            // A checkpoint written with averaging off starts the average
+            // at its online weights.
+            let path = dir.join("average.safetensors");
+            self.average = Some(match read(&path) {
+                Ok(b) => read_params(&b, &path.display().to_string(), &shapes)?,
+                Err(AgentError::Io { source, .. })
+                    if source.kind() == std::io::ErrorKind::NotFound =>
+                {
+                    self.learner.params(Net::Online)?
+                }
+                Err(e) => return Err(e),
+            });
+        }
         let path = dir.join("optimizer.safetensors");
         let (mut opt, _) = f32_tensors_from_bytes(&read(&path)?, &path.display().to_string())?;
         self.learner
@@ -531,11 +581,16 @@ impl QSource for LazyQ<'_> {
 impl Agent {
     /// A network's parameters as named tensors for a safetensors file.
     fn net_tensors(&self, which: Net) -> Result<crate::io::NamedF32, AgentError> {
+        self.named(self.learner.params(which)?)
+    }
+
+    /// Parameters in [`PARAM_NAMES`] order as named tensors.
+    fn named(&self, params: Vec<Vec<f32>>) -> Result<crate::io::NamedF32, AgentError> {
         let shapes = param_shapes(self.shape, self.n_actions)?;
         Ok(PARAM_NAMES
             .iter()
             .zip(shapes)
-            .zip(self.learner.params(which)?)
+            .zip(params)
             .map(|((n, s), d)| (n.to_string(), s, d))
             .collect())
     }
@@ -549,13 +604,25 @@ fn read_params(
     shapes: &[Vec<usize>],
 ) -> Result<Vec<Vec<f32>>, AgentError> {
     let (mut t, _) = f32_tensors_from_bytes(bytes, origin)?;
+    take_params(&mut t, "", origin, shapes)
+}
+
+/// The tensors `{prefix}{name}` of `t` for every name of [`PARAM_NAMES`],
+/// in that order, checking each shape against `shapes`.
+pub(crate) fn take_params(
+    t: &mut std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
+    prefix: &str,
+    origin: &str,
+    shapes: &[Vec<usize>],
+) -> Result<Vec<Vec<f32>>, AgentError> {
     let err = |m: String| AgentError::Format(format!("{origin}: {m}"));
     PARAM_NAMES
         .iter()
         .zip(shapes)
         .map(|(n, want)| {
+            let n = format!("{prefix}{n}");
             let (s, d) = t
-                .remove(*n)
+                .remove(&n)
                 .ok_or_else(|| err(format!("tensor {n:?} missing")))?;
             if &s != want {
                 return Err(err(format!(
@@ -572,9 +639,11 @@ fn read_params(
 pub struct PolicyTensors {
     pub shape: ObsShape,
     pub n_actions: usize,
-    /// `(name, shape, values)` in [`PARAM_NAMES`] order, PyTorch layout
-    /// (conv `[O, C, KH, KW]`, linear `[out, in]`), row-major.
-    pub params: Vec<(&'static str, Vec<usize>, Vec<f32>)>,
+    /// Each network's `(name, shape, values)` in [`PARAM_NAMES`] order,
+    /// PyTorch layout (conv `[O, C, KH, KW]`, linear `[out, in]`),
+    /// row-major: one for a policy file, each member's for a packed
+    /// ensemble ([`crate::ensemble`]; the policy is the mean of their Q-values).
+    pub members: Vec<Vec<(&'static str, Vec<usize>, Vec<f32>)>>,
     /// Every metadata key of the file (`format`, `frames`, ..., `actions`).
     pub metadata: HashMap<String, String>,
 }
@@ -602,12 +671,7 @@ impl Policy {
     pub fn shape_of(r: impl std::io::Read, origin: &str) -> Result<(ObsShape, usize), AgentError> {
         let meta = read_metadata(r, origin)?;
         let get = |k: &str| meta.get(k).map(String::as_str).unwrap_or("missing");
-        if get("format") != POLICY_FORMAT {
-            return Err(AgentError::Format(format!(
-                "{origin}: not a skyfollow D3QN policy (format {:?}, expected {POLICY_FORMAT:?})",
-                get("format")
-            )));
-        }
+        crate::ensemble::member_count(&meta, origin)?;
         let count = |k: &str| {
             get(k).parse::<usize>().map_err(|_| {
                 AgentError::Format(format!(
@@ -646,13 +710,36 @@ impl Policy {
         Self::from_bytes(&bytes, &path.display().to_string(), shape, n_actions)
     }
 
-    /// [`Self::load`] from a policy file's bytes; `origin` names it in errors.
+    /// [`Self::load`] from a policy file's bytes; `origin` names it in
+    /// errors. A packed ensemble is refused, naming
+    /// [`Self::members_from_bytes`], which reads both kinds.
     pub fn from_bytes(
         bytes: &[u8],
         origin: &str,
         shape: ObsShape,
         n_actions: usize,
     ) -> Result<Self, AgentError> {
+        Self::check_fit(bytes, origin, shape, n_actions)?;
+        let n = crate::ensemble::member_count(&read_metadata(bytes, origin)?, origin)?;
+        if n != 1 {
+            return Err(AgentError::Format(format!(
+                "{origin}: an ensemble of {n} networks, expected one (read it with Policy::members_from_bytes)"
+            )));
+        }
+        // The tensors first: their sizes are checked against the file's
+        // data before the packed buffer is allocated.
+        let tensors = read_params(bytes, origin, &param_shapes(shape, n_actions)?)?;
+        Self::from_params(shape, n_actions, &tensors)
+    }
+
+    /// That the file's header says it was made for observations of `shape`
+    /// and `n_actions` actions; a mismatch is an error that names both.
+    pub(crate) fn check_fit(
+        bytes: &[u8],
+        origin: &str,
+        shape: ObsShape,
+        n_actions: usize,
+    ) -> Result<(), AgentError> {
         let (file_shape, file_actions) = Self::shape_of(bytes, origin)?;
         let show = |s: ObsShape, n: usize| {
             format!("{}x{}x{} with {n} actions", s.frames, s.height, s.width)
@@ -664,12 +751,19 @@ impl Policy {
                 show(shape, n_actions)
             )));
         }
+        Ok(())
+    }
+
+    /// A policy from its parameters in [`PARAM_NAMES`] order, PyTorch
+    /// layout (as [`Self::tensors_of`] gives them).
+    pub fn from_params(
+        shape: ObsShape,
+        n_actions: usize,
+        tensors: &[Vec<f32>],
+    ) -> Result<Self, AgentError> {
         let layout = NetLayout::new(shape, n_actions)?;
-        // The tensors first: their sizes are checked against the file's
-        // data before the packed buffer is allocated.
-        let tensors = read_params(bytes, origin, &layout.shapes)?;
         let mut params = vec![0.0; layout.total];
-        layout.pack(&tensors, &mut params)?;
+        layout.pack(tensors, &mut params)?;
         Ok(Self {
             actor: Actor::new(&layout),
             layout,
@@ -685,17 +779,22 @@ impl Policy {
     pub fn tensors_of(bytes: &[u8], origin: &str) -> Result<PolicyTensors, AgentError> {
         let (shape, n_actions) = Self::shape_of(bytes, origin)?;
         let shapes = param_shapes(shape, n_actions)?;
-        let params = read_params(bytes, origin, &shapes)?;
+        let members = crate::ensemble::read_members(bytes, origin, shape, n_actions)?;
         let metadata = read_metadata(bytes, origin)?;
         Ok(PolicyTensors {
             shape,
             n_actions,
-            params: PARAM_NAMES
-                .iter()
-                .copied()
-                .zip(shapes)
-                .zip(params)
-                .map(|((n, s), d)| (n, s, d))
+            members: members
+                .into_iter()
+                .map(|params| {
+                    PARAM_NAMES
+                        .iter()
+                        .copied()
+                        .zip(shapes.iter().cloned())
+                        .zip(params)
+                        .map(|((n, s), d)| (n, s, d))
+                        .collect()
+                })
                 .collect(),
             metadata,
         })

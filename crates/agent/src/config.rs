@@ -76,6 +76,15 @@ pub struct AgentConfig {
     /// action table where every action has its twin ([`crate::Agent::set_action_mirror`]).
     /// `0` (default) is off.
     pub mirror_probability: f64,
+    /// Polyak average of the online weights, the policy the agent saves
+    /// and the trainer evaluates (Izmailov et al.'s weight averaging, as an
+    /// exponential moving average): after each update `avg <- avg + tau *
+    /// (online - avg)`, so it spans about `1 / tau` updates. The imitation
+    /// students' validation curves swing by 0.1 from one evaluation to the
+    /// next (docs/results.md); the average is steadier than the last
+    /// weights. Acting in training episodes stays with the online network.
+    /// `0` (default) is off: policy files carry the online weights.
+    pub average_tau: f64,
     /// Exploration strategy and its parameters. Default: linear epsilon decay.
     pub exploration: ExplorationConfig,
     /// Save the replay buffer with each checkpoint, so that resume is exact
@@ -117,6 +126,7 @@ impl Default for AgentConfig {
             imitation_cost_scale: 0.0,
             imitation_temperature: 0.0,
             mirror_probability: 0.0,
+            average_tau: 0.0,
             exploration: ExplorationConfig::default(),
             save_replay: false,
             learner: LearnerChoice::Auto,
@@ -321,6 +331,13 @@ impl AgentConfig {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(n, v.to_string(), "0 (off) or a positive number");
             }
+        }
+        if !(0.0..=1.0).contains(&self.average_tau) {
+            return bad(
+                "average_tau",
+                self.average_tau.to_string(),
+                "0 (off) or a number in (0, 1]",
+            );
         }
         if !(0.0..=1.0).contains(&self.mirror_probability) {
             return bad(

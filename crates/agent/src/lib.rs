@@ -9,6 +9,7 @@ pub mod bench;
 pub mod config;
 pub mod conv;
 mod cpu;
+pub mod ensemble;
 pub mod explore;
 pub mod fused;
 pub mod io;

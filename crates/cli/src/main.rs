@@ -53,6 +53,9 @@ enum Command {
     /// and the arrays that check a runtime against skyfollow.
     #[command(subcommand)]
     Export(cmd::export::ExportCommand),
+    /// Pack trained policy files into one ensemble file, flown as the mean
+    /// of their Q-values.
+    Pack(cmd::pack::PackArgs),
 }
 
 fn main() {
@@ -72,6 +75,7 @@ fn main() {
         Command::Models(c) => cmd::models::run(c),
         Command::Worlds(c) => cmd::worlds::run(c),
         Command::Export(c) => cmd::export::run(c),
+        Command::Pack(a) => cmd::pack::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -177,3 +177,44 @@ fn observations_and_q_values_are_the_policys_own() {
     // ir_version = 8 is the model's first field.
     assert_eq!(std::fs::read(p("simple.onnx")).unwrap()[..2], [8, 8]);
 }
+
+#[test]
+fn pack_writes_one_file_that_flies_as_the_plus_spec_and_names_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let packed = dir.path().join("sh.safetensors").display().to_string();
+    let (a, b) = ("models/simple.safetensors", "models/hallway.safetensors");
+    let o = skyfollow(&["pack", a, b, "--out", &packed]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("an ensemble of 2 networks"));
+    // The packed file and the `+` spec fly the same episodes.
+    let eval = |policy: &str| {
+        let o = skyfollow(&[
+            "eval",
+            "--policy",
+            policy,
+            "--world",
+            "tiny",
+            "--episodes",
+            "2",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v["follow_rate"].clone(), v["mean_return"].clone())
+    };
+    assert_eq!(eval(&packed), eval(&format!("{a}+{b}")));
+    let other = dir.path().join("other.safetensors").display().to_string();
+    refused(
+        &["pack", a, "README.md", "--out", &other],
+        &["README.md", "expected a skyfollow policy file"],
+    );
+    refused(
+        &["pack", a, &packed, "--out", &packed],
+        &["sh.safetensors", "is one of the files to pack"],
+    );
+    refused(
+        &["pack", a, b, "--out", "x.onnx"],
+        &["--out x.onnx", ".safetensors"],
+    );
+    refused(&["pack", a, "--out", &other], &["POLICY"]);
+}

@@ -68,29 +68,37 @@ impl<Q: QValues> Policy for Greedy<Q> {
 /// A trained D3QN policy file acting greedily.
 pub type AgentPolicy = Greedy<skyfollow_agent::Policy>;
 
-impl AgentPolicy {
-    /// Loads a policy file, checking it fits the Env's observation and actions.
-    pub fn load<S: Simulator, D: Detector>(
-        path: &Path,
-        env: &FollowEnv<S, D>,
-    ) -> anyhow::Result<Self> {
-        let [frames, height, width] = env.observation_space().shape;
-        let shape = ObsShape {
-            frames,
-            height,
-            width,
-        };
-        let policy = skyfollow_agent::Policy::load(path, shape, env.action_count())
-            .with_context(|| format!("cannot load policy {}", path.display()))?;
-        Ok(Self::new(path.display().to_string(), policy))
-    }
+/// The networks of a policy file (one, or a packed ensemble's members),
+/// checked to fit the Env's observation and actions.
+fn load_networks<S: Simulator, D: Detector>(
+    path: &Path,
+    env: &FollowEnv<S, D>,
+) -> anyhow::Result<Vec<skyfollow_agent::Policy>> {
+    let [frames, height, width] = env.observation_space().shape;
+    let shape = ObsShape {
+        frames,
+        height,
+        width,
+    };
+    skyfollow_agent::Policy::load_members(path, shape, env.action_count())
+        .with_context(|| format!("cannot load policy {}", path.display()))
 }
 
-/// Policy files acting as one: the mean of their Q-values. Students of
-/// different seeds err in different places (their validation curves swing
-/// by 0.1 from one checkpoint to the next), and the mean is steadier than
-/// any one of them.
+/// Networks acting as one: the mean of their Q-values (`a+b+...` on the
+/// command line, or a file `skyfollow pack` wrote). Students of different
+/// seeds err in different places (their validation curves swing by 0.1
+/// from one checkpoint to the next), and the mean is steadier than any one
+/// of them.
 pub struct Ensemble(Vec<skyfollow_agent::Policy>);
+
+impl Ensemble {
+    /// The ensemble of `members` (one member is that network alone: its
+    /// Q-values divided by 1, unchanged).
+    pub fn new(members: Vec<skyfollow_agent::Policy>) -> Self {
+        assert!(!members.is_empty(), "an ensemble needs a member");
+        Self(members)
+    }
+}
 
 impl QValues for Ensemble {
     fn q_values(&self, obs: &[u8]) -> Vec<f32> {
@@ -276,14 +284,13 @@ pub fn build_policy<S: Simulator, D: Detector>(
                      .safetensors file, or several joined by `+` (an ensemble)"
                 );
             };
-            let mut members = files
-                .into_iter()
-                .map(|f| AgentPolicy::load(Path::new(f), env))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            let policy: Box<dyn Policy> = if members.len() == 1 {
-                Box::new(members.remove(0))
+            let mut nets = Vec::new();
+            for f in files {
+                nets.extend(load_networks(Path::new(f), env)?);
+            }
+            let policy: Box<dyn Policy> = if nets.len() == 1 {
+                Box::new(AgentPolicy::new(spec, nets.remove(0)))
             } else {
-                let nets = members.into_iter().map(|m| m.net).collect();
                 Box::new(Greedy::new(spec, Ensemble(nets)))
             };
             Ok(guarded(policy, cfg, env))

@@ -660,13 +660,32 @@ impl Trainer {
     /// follow rate (the headline measure; return breaks ties). Return alone
     /// would favour a follower that loses the person and cruises for the
     /// search reward.
+    ///
+    /// With `agent.average_tau` the policy is the averaged network; the
+    /// online one is scored on the same episodes first, as `d3qn-online`
+    /// in evals.csv, so that every such run measures what the average gives.
     fn evaluate(&mut self, eval_env: &mut Env) -> anyhow::Result<EvalSummary> {
         let t = &self.cfg.train;
-        let greedy = Greedy::new("d3qn", &self.agent);
-        let mut policy = crate::policies::guarded(Box::new(greedy), &self.cfg, eval_env);
-        let mut summary =
-            skyfollow_task::evaluate(eval_env, &mut policy, t.eval_episodes, t.eval_seed, |_| {})?;
-        summary.policy = "d3qn".into();
+        let mut score = |net: Box<dyn Policy + '_>, name: &str| -> anyhow::Result<EvalSummary> {
+            let mut policy = crate::policies::guarded(net, &self.cfg, eval_env);
+            let mut summary = skyfollow_task::evaluate(
+                eval_env,
+                &mut policy,
+                t.eval_episodes,
+                t.eval_seed,
+                |_| {},
+            )?;
+            summary.policy = name.into();
+            Ok(summary)
+        };
+        let summary = match self.agent.averaged_policy()? {
+            Some(avg) => {
+                let online = score(Box::new(Greedy::new("d3qn", &self.agent)), "d3qn-online")?;
+                self.logs.evals.write(&online)?;
+                score(Box::new(Greedy::new("d3qn", avg)), "d3qn")?
+            }
+            None => score(Box::new(Greedy::new("d3qn", &self.agent)), "d3qn")?,
+        };
         self.logs.evals.write(&summary)?;
         let (step, now) = (self.state.step, now_secs());
         let scalars = skyfollow_sim::keyed!(summary: follow_rate, mean_return, tracking_rate,

@@ -283,3 +283,136 @@ fn label_costs_become_the_label_and_scaled_margins() {
         }
     }
 }
+
+#[test]
+fn the_weight_average_is_the_saved_policy_and_resumes_exactly() {
+    const N: u64 = 24;
+    let averaged = |tau| AgentConfig {
+        average_tau: tau,
+        ..cfg("epsilon")
+    };
+    let obs = |env: &ToyEnv| env.stack.clone();
+    let q_of_saved = |agent: &Agent, o: &[u8]| {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.safetensors");
+        agent.save_weights(&path).unwrap();
+        Policy::load(&path, SMALL, 4).unwrap().q_values(o).unwrap()
+    };
+    // tau = 1: the average is the online network after every update.
+    let mut agent = Agent::new(averaged(1.0), SMALL, 4, N, 5).unwrap();
+    let mut env = ToyEnv::new(SMALL);
+    run(&mut agent, &mut env, 0, N, &mut true);
+    let o = obs(&env);
+    let online = agent.q_values(&o).unwrap();
+    assert_eq!(q_of_saved(&agent, &o), online);
+    let avg = agent.averaged_policy().unwrap().unwrap();
+    assert_eq!(avg.q_values(&o).unwrap(), online);
+
+    // A slow average lags the online network: it is what the file holds.
+    let mut whole = Agent::new(averaged(0.05), SMALL, 4, N, 5).unwrap();
+    let mut env = ToyEnv::new(SMALL);
+    run(&mut whole, &mut env, 0, N, &mut true);
+    let o = obs(&env);
+    let saved = q_of_saved(&whole, &o);
+    assert_ne!(saved, whole.q_values(&o).unwrap());
+    assert_eq!(
+        saved,
+        whole
+            .averaged_policy()
+            .unwrap()
+            .unwrap()
+            .q_values(&o)
+            .unwrap()
+    );
+    // Off: no average, the file holds the online network.
+    let plain = Agent::new(cfg("epsilon"), SMALL, 4, N, 5).unwrap();
+    assert!(plain.averaged_policy().unwrap().is_none());
+
+    // Interrupted half-way and resumed: the same average.
+    let mut first = Agent::new(averaged(0.05), SMALL, 4, N, 5).unwrap();
+    let mut env = ToyEnv::new(SMALL);
+    let mut reset = true;
+    run(&mut first, &mut env, 0, N / 2, &mut reset);
+    let dir = tempfile::tempdir().unwrap();
+    first.save_checkpoint(dir.path()).unwrap();
+    let mut second = Agent::new(averaged(0.05), SMALL, 4, N, 5).unwrap();
+    second.load_checkpoint(dir.path()).unwrap();
+    run(&mut second, &mut env, N / 2, N, &mut reset);
+    assert_eq!(q_of_saved(&second, &o), saved);
+
+    let err = err_text(Agent::new(averaged(1.5), SMALL, 4, N, 5));
+    assert!(err.contains("average_tau") && err.contains("1.5"), "{err}");
+}
+
+#[test]
+fn a_packed_ensemble_holds_its_members_and_refuses_strangers() {
+    use crate::ensemble::{pack, ENSEMBLE_FORMAT};
+    let dir = tempfile::tempdir().unwrap();
+    let mut env = ToyEnv::new(SMALL);
+    let mut sources = Vec::new();
+    for seed in [1, 2, 3] {
+        let mut agent = Agent::new(cfg("epsilon"), SMALL, 4, 20, seed).unwrap();
+        agent.set_policy_metadata("actions", "[1, 2, 3, 4]".into());
+        run(&mut agent, &mut env, 0, 10, &mut true);
+        let path = dir.path().join(format!("s{seed}.safetensors"));
+        agent.save_weights(&path).unwrap();
+        sources.push((std::fs::read(&path).unwrap(), path.display().to_string()));
+    }
+    let out = dir.path().join("ens.safetensors");
+    assert_eq!(pack(&sources[..2], &out).unwrap(), 2);
+    let bytes = std::fs::read(&out).unwrap();
+    let meta = crate::io::load_metadata(&out).unwrap();
+    assert_eq!(meta["format"], ENSEMBLE_FORMAT);
+    assert_eq!(meta["members"], "2");
+    assert_eq!(meta["actions"], "[1, 2, 3, 4]");
+    assert_eq!(Policy::file_shape(&out).unwrap(), (SMALL, 4));
+    let members = Policy::members_from_bytes(&bytes, "ens", SMALL, 4).unwrap();
+    let obs = env.stack.clone();
+    for (m, (src, _)) in members.iter().zip(&sources) {
+        let alone = Policy::from_bytes(src, "src", SMALL, 4).unwrap();
+        assert_eq!(m.q_values(&obs).unwrap(), alone.q_values(&obs).unwrap());
+    }
+    // A single reader is told what the file is instead of flying one member.
+    let err = err_text(Policy::from_bytes(&bytes, "ens", SMALL, 4));
+    assert!(err.contains("ensemble of 2"), "{err}");
+    // An ensemble packs with more files: its members join one by one.
+    let more = dir.path().join("more.safetensors");
+    let with = [(bytes.clone(), "ens".to_string()), sources[2].clone()];
+    assert_eq!(pack(&with, &more).unwrap(), 3);
+    // Members must agree on the shape and the action table; at least two.
+    let mut other = Agent::new(cfg("epsilon"), SMALL, 5, 20, 1).unwrap();
+    other.set_policy_metadata("actions", "[1, 2, 3, 4, 5]".into());
+    let path = dir.path().join("five.safetensors");
+    other.save_weights(&path).unwrap();
+    let five = (
+        std::fs::read(&path).unwrap(),
+        "five.safetensors".to_string(),
+    );
+    let err = err_text(pack(&[sources[0].clone(), five], &more));
+    assert!(
+        err.contains("five.safetensors") && err.contains("5 actions"),
+        "{err}"
+    );
+    let mut relabelled = Agent::new(cfg("epsilon"), SMALL, 4, 20, 1).unwrap();
+    relabelled.set_policy_metadata("actions", "[4, 3, 2, 1]".into());
+    relabelled.save_weights(&path).unwrap();
+    let swapped = (
+        std::fs::read(&path).unwrap(),
+        "swapped.safetensors".to_string(),
+    );
+    let err = err_text(pack(&[sources[0].clone(), swapped], &more));
+    assert!(
+        err.contains("swapped.safetensors") && err.contains("action table"),
+        "{err}"
+    );
+    let err = err_text(pack(&sources[..1], &more));
+    assert!(err.contains("1 networks to pack"), "{err}");
+    // A damaged member count is named.
+    let mut meta = meta.clone();
+    meta.insert("members".into(), "40".into());
+    let (t, _) = crate::io::f32_tensors_from_bytes(&bytes, "ens").unwrap();
+    let named: crate::io::NamedF32 = t.into_iter().map(|(n, (s, d))| (n, s, d)).collect();
+    crate::io::save_f32_tensors(&more, &named, meta).unwrap();
+    let err = err_text(Policy::load_members(&more, SMALL, 4));
+    assert!(err.contains("`members` = \"40\""), "{err}");
+}

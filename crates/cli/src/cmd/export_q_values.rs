@@ -7,6 +7,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use serde_json::json;
 use skyfollow_export::npy;
+use skyfollow_train::policies::{Ensemble, QValues};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -35,7 +36,10 @@ pub fn run(a: QValuesArgs) -> anyhow::Result<()> {
     let out = output_path(&a.out, "npy")?;
     let origin = a.policy.display().to_string();
     let (shape, n_actions) = skyfollow_agent::Policy::shape_of(&bytes[..], &origin)?;
-    let policy = skyfollow_agent::Policy::from_bytes(&bytes, &origin, shape, n_actions)?;
+    // A packed ensemble's Q-values are its members' mean, as `eval` flies it.
+    let policy = Ensemble::new(skyfollow_agent::Policy::members_from_bytes(
+        &bytes, &origin, shape, n_actions,
+    )?);
     let obs_origin = a.obs.display().to_string();
     let raw =
         std::fs::read(&a.obs).with_context(|| format!("--obs {obs_origin}: cannot read it"))?;
@@ -61,7 +65,7 @@ pub fn run(a: QValuesArgs) -> anyhow::Result<()> {
     let mut micros = Vec::with_capacity(obs.shape[0]);
     for o in obs.data.chunks_exact(shape.len()) {
         let t = Instant::now();
-        let row = policy.q_values(o)?;
+        let row = policy.q_values(o);
         micros.push(t.elapsed().as_secs_f64() * 1e6);
         q.extend(row);
     }

@@ -13,6 +13,7 @@ pub mod export_observations;
 pub mod export_q_values;
 pub mod fly;
 pub mod models;
+pub mod pack;
 pub mod plot;
 pub mod preview;
 pub mod record;

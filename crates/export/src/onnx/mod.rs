@@ -38,7 +38,7 @@ use proto::{
 };
 use sha2::{Digest, Sha256};
 use skyfollow_agent::qnet::{Param, CONV_LAYERS};
-use skyfollow_agent::{AgentError, ObsShape, Policy, PolicyTensors};
+use skyfollow_agent::{ensemble, AgentError, ObsShape, Policy, PolicyTensors};
 use skyfollow_task::ActionSpec;
 use std::path::Path;
 
@@ -219,7 +219,9 @@ fn action_table(t: &PolicyTensors, origin: &str) -> Result<Vec<ActionSpec>, Expo
     Ok(actions)
 }
 
-/// The D3QN graph with the policy's weights as initializers.
+/// The D3QN graph with the policy's weights as initializers; for a packed
+/// ensemble, each member's network under its tensor prefix (`m0.`, ...) and
+/// `q_values = Mean` of theirs.
 fn graph(t: &PolicyTensors) -> GraphProto {
     let mut g = Graph::default();
     g.initializer(
@@ -228,44 +230,26 @@ fn graph(t: &PolicyTensors) -> GraphProto {
         &[PIXEL_SCALE],
         "skyfollow's u8 to network input scale: x = obs / 255",
     );
-    for (name, dims, values) in &t.params {
-        g.initializer(name, dims, values, "");
+    let x = g.node("Div", "scale", &[INPUT, "pixel_scale"], vec![]);
+    let n = t.members.len();
+    let qs: Vec<String> = t
+        .members
+        .iter()
+        .enumerate()
+        .map(|(i, params)| {
+            let p = ensemble::prefix(n, i);
+            let out = if n == 1 {
+                OUTPUT.to_string()
+            } else {
+                format!("{p}q_values")
+            };
+            d3qn(&mut g, &x, params, &p, &out)
+        })
+        .collect();
+    if n > 1 {
+        let refs: Vec<&str> = qs.iter().map(String::as_str).collect();
+        g.node_to("Mean", "ensemble_mean", &refs, vec![], OUTPUT);
     }
-    let mut x = g.node("Div", "scale", &[INPUT, "pixel_scale"], vec![]);
-    for ((w, b), (_, k, s)) in Param::CONVS.into_iter().zip(CONV_LAYERS) {
-        let layer = &w.name()[..w.name().len() - ".weight".len()];
-        let k = k as i64;
-        let s = s as i64;
-        let attrs = vec![ints("kernel_shape", &[k, k]), ints("strides", &[s, s])];
-        let c = g.node("Conv", layer, &[&x, w.name(), b.name()], attrs);
-        x = g.node("Relu", &format!("{layer}.relu"), &[&c], vec![]);
-    }
-    let flat = g.node("Flatten", "flatten", &[&x], vec![int("axis", 1)]);
-    let mut stream = |hidden: (Param, Param), out: (Param, Param)| {
-        let dense = |g: &mut Graph, x: &str, (w, b): (Param, Param)| {
-            let name = &w.name()[..w.name().len() - ".weight".len()];
-            g.node(
-                "Gemm",
-                name,
-                &[x, w.name(), b.name()],
-                vec![int("transB", 1)],
-            )
-        };
-        let h = dense(&mut g, &flat, hidden);
-        let h = g.node("Relu", &format!("{h}.relu"), &[&h], vec![]);
-        dense(&mut g, &h, out)
-    };
-    use Param::*;
-    let v = stream((Value1Weight, Value1Bias), (Value2Weight, Value2Bias));
-    let a = stream((Adv1Weight, Adv1Bias), (Adv2Weight, Adv2Bias));
-    let mean = g.node(
-        "ReduceMean",
-        "adv_mean",
-        &[&a],
-        vec![ints("axes", &[1]), int("keepdims", 1)],
-    );
-    let centred = g.node("Sub", "adv_centred", &[&a, &mean], vec![]);
-    g.node_to("Add", "dueling", &[&v, &centred], vec![], OUTPUT);
     let ObsShape {
         frames,
         height,
@@ -275,11 +259,15 @@ fn graph(t: &PolicyTensors) -> GraphProto {
         node: g.nodes,
         name: Some("skyfollow_d3qn".into()),
         initializer: g.inits,
-        doc_string: Some(
+        doc_string: Some(format!(
             "D3QN: Nature-DQN trunk, dueling head, Q = V + (A - mean(A)); the input divided by \
-             255 first (node `scale`)"
-                .into(),
-        ),
+             255 first (node `scale`){}",
+            if n > 1 {
+                format!("; an ensemble of {n} such networks (prefixes m0. to m{}.), q_values the mean of theirs", n - 1)
+            } else {
+                String::new()
+            }
+        )),
         input: vec![value_info(
             INPUT,
             &[frames, height, width],
@@ -294,6 +282,61 @@ fn graph(t: &PolicyTensors) -> GraphProto {
             "Q-value of each action of the metadata's `actions` table; the policy flies the argmax",
         )],
     }
+}
+
+/// One D3QN from `x` (the scaled input) to its Q-values `out`, its
+/// initializers and nodes named with `p` before the policy file's names.
+fn d3qn(
+    g: &mut Graph,
+    x: &str,
+    params: &[(&'static str, Vec<usize>, Vec<f32>)],
+    p: &str,
+    out: &str,
+) -> String {
+    for (name, dims, values) in params {
+        g.initializer(&format!("{p}{name}"), dims, values, "");
+    }
+    let named = |w: Param| format!("{p}{}", w.name());
+    let layer_of = |w: Param| format!("{p}{}", &w.name()[..w.name().len() - ".weight".len()]);
+    let mut x = x.to_string();
+    for ((w, b), (_, k, s)) in Param::CONVS.into_iter().zip(CONV_LAYERS) {
+        let layer = layer_of(w);
+        let k = k as i64;
+        let s = s as i64;
+        let attrs = vec![ints("kernel_shape", &[k, k]), ints("strides", &[s, s])];
+        let c = g.node("Conv", &layer, &[&x, &named(w), &named(b)], attrs);
+        x = g.node("Relu", &format!("{layer}.relu"), &[&c], vec![]);
+    }
+    let flat = g.node(
+        "Flatten",
+        &format!("{p}flatten"),
+        &[&x],
+        vec![int("axis", 1)],
+    );
+    let mut stream = |hidden: (Param, Param), out: (Param, Param)| {
+        let dense = |g: &mut Graph, x: &str, (w, b): (Param, Param)| {
+            g.node(
+                "Gemm",
+                &layer_of(w),
+                &[x, &named(w), &named(b)],
+                vec![int("transB", 1)],
+            )
+        };
+        let h = dense(g, &flat, hidden);
+        let h = g.node("Relu", &format!("{h}.relu"), &[&h], vec![]);
+        dense(g, &h, out)
+    };
+    use Param::*;
+    let v = stream((Value1Weight, Value1Bias), (Value2Weight, Value2Bias));
+    let a = stream((Adv1Weight, Adv1Bias), (Adv2Weight, Adv2Bias));
+    let mean = g.node(
+        "ReduceMean",
+        &format!("{p}adv_mean"),
+        &[&a],
+        vec![ints("axes", &[1]), int("keepdims", 1)],
+    );
+    let centred = g.node("Sub", &format!("{p}adv_centred"), &[&a, &mean], vec![]);
+    g.node_to("Add", &format!("{p}dueling"), &[&v, &centred], vec![], out)
 }
 
 /// Nodes and initializers in the order they are added.

@@ -254,14 +254,14 @@ fn initializers_are_the_policy_files_tensors_and_the_pixel_scale() {
     let (bytes, m) = exported(3);
     let t = Policy::tensors_of(&bytes, "p").unwrap();
     let g = m.graph.unwrap();
-    assert_eq!(g.initializer.len(), 1 + t.params.len());
+    assert_eq!(g.initializer.len(), 1 + t.members[0].len());
     let scale = &g.initializer[0];
     assert_eq!(
         (scale.name.as_deref(), scale.dims.len()),
         (Some("pixel_scale"), 0)
     );
     assert_eq!(scale.raw_data.as_deref(), Some(&255f32.to_le_bytes()[..]));
-    for (init, (name, shape, values)) in g.initializer[1..].iter().zip(&t.params) {
+    for (init, (name, shape, values)) in g.initializer[1..].iter().zip(&t.members[0]) {
         assert_eq!(init.name.as_deref(), Some(*name));
         let dims: Vec<usize> = init.dims.iter().map(|&d| d as usize).collect();
         assert_eq!(&dims, shape);
@@ -329,6 +329,14 @@ fn run_graph(m: &ModelProto, x: T) -> T {
                 let (s, d) = i(0);
                 let means = d.chunks(s[1]).map(|r| r.iter().sum::<f32>() / s[1] as f32);
                 (vec![s[0], 1], means.collect())
+            }
+            "Mean" => {
+                let (s, mut sum) = i(0);
+                for k in 1..n.input.len() {
+                    sum.iter_mut().zip(i(k).1).for_each(|(a, b)| *a += b);
+                }
+                let k = n.input.len() as f32;
+                (s, sum.into_iter().map(|x| x / k).collect())
             }
             op => panic!("op {op} not in the interpreter"),
         };
@@ -430,5 +438,51 @@ fn policies_without_a_usable_action_table_are_refused_naming_the_file() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.safetensors") && e.contains(want), "{e}");
+    }
+}
+
+#[test]
+fn a_packed_ensemble_exports_as_the_mean_of_its_members() {
+    let actions = Some(serde_json::to_string(&table(4)).unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let mut sources = Vec::new();
+    for seed in [1, 2] {
+        let cfg = AgentConfig {
+            buffer_size: 1000,
+            ..AgentConfig::default()
+        };
+        let mut agent = Agent::new(cfg, SHAPE, 4, 1000, seed).unwrap();
+        agent.set_policy_metadata(POLICY_ACTIONS_KEY, actions.clone().unwrap());
+        let path = dir.path().join(format!("s{seed}.safetensors"));
+        agent.save_weights(&path).unwrap();
+        sources.push((std::fs::read(&path).unwrap(), path.display().to_string()));
+    }
+    let out = dir.path().join("ens.safetensors");
+    skyfollow_agent::ensemble::pack(&sources, &out).unwrap();
+    let m = policy_to_onnx(&std::fs::read(&out).unwrap(), "ens.safetensors").unwrap();
+    let g = m.graph.as_ref().unwrap();
+    let last = g.node.last().unwrap();
+    assert_eq!(last.op_type.as_deref(), Some("Mean"));
+    assert_eq!(last.input, ["m0.q_values", "m1.q_values"]);
+    assert!(g
+        .initializer
+        .iter()
+        .any(|t| t.name.as_deref() == Some("m1.adv2.bias")));
+    let members: Vec<Policy> = sources
+        .iter()
+        .map(|(b, _)| Policy::from_bytes(b, "p", SHAPE, 4).unwrap())
+        .collect();
+    let obs: Vec<u8> = (0..SHAPE.len()).map(|i| ((i * 31) % 256) as u8).collect();
+    let (_, q) = run_graph(
+        &m,
+        (vec![1, 3, 52, 60], obs.iter().map(|&v| v as f32).collect()),
+    );
+    let (a, b) = (
+        members[0].q_values(&obs).unwrap(),
+        members[1].q_values(&obs).unwrap(),
+    );
+    for ((g, x), y) in q.iter().zip(&a).zip(&b) {
+        let want = (x + y) / 2.0;
+        assert!((g - want).abs() <= 1e-5 * (1.0 + want.abs()), "{g} {want}");
     }
 }

@@ -64,6 +64,10 @@ pub struct GuardConfig {
     pub margin: f32,
     /// Control periods of braking (the hover command) after the action.
     pub brake_steps: usize,
+    /// The velocity from the odometry corrected by the flight model (the
+    /// last period flown again with the command held), instead of the
+    /// odometry's mean velocity over the period, half a period late.
+    pub model_velocity: bool,
     /// Flight-model steps per control period.
     pub substeps: usize,
     /// Map cell size, metres.
@@ -92,6 +96,7 @@ impl Default for GuardConfig {
             unknown: UnknownSpace::Free,
             margin: 0.05,
             brake_steps: 2,
+            model_velocity: false,
             substeps: 5,
             resolution: 0.1,
             side: 64.0,
@@ -152,8 +157,9 @@ pub struct Guard<P> {
     hover: usize,
     airframe: Airframe,
     map: SeenMap,
-    /// The last step's index and odometry, for the velocity estimate.
-    last: Option<(usize, Vec3, f32)>,
+    /// The last step's index and the drone's estimated state then, for
+    /// the velocity estimate.
+    last: Option<(usize, Drone)>,
     overrides: u64,
     /// The frame's rays (scratch).
     rays: Vec<(Vec3, f32, bool)>,
@@ -265,6 +271,35 @@ impl<P: Policy> Guard<P> {
         Some(eye.truncate() + Vec2::new(c, s) * distance)
     }
 
+    /// The drone's velocity and yaw rate now, from the odometry of the last
+    /// step (`before`, at step `step`) and this one. The odometry's
+    /// difference is the mean velocity over the period, half a period late
+    /// while the drone speeds up or brakes; with `model_velocity` the last
+    /// period is flown again through the flight model with the command
+    /// that was held (`info.command`), and the difference between where
+    /// the model and the odometry put the drone corrects the model's end
+    /// velocity (the error left shrinks every step: to a quarter of it at
+    /// the shipped lag).
+    fn velocity_now(&self, before: Drone, info: &StepInfo, step: usize) -> (Vec3, f32) {
+        let (p, yaw) = (info.drone.position, info.drone.yaw);
+        let dt = (info.step - step) as f32 * self.airframe.control_period;
+        if !self.cfg.model_velocity {
+            return (
+                (p - before.position) / dt,
+                wrap_angle(yaw - before.yaw) / dt,
+            );
+        }
+        let mut model = before;
+        let n = self.cfg.substeps * (info.step - step);
+        for _ in 0..n {
+            model.step(&info.command, &self.airframe.flight, dt / n as f32);
+        }
+        (
+            model.velocity + (p - model.position) / dt,
+            model.yaw_rate + wrap_angle(yaw - model.yaw) / dt,
+        )
+    }
+
     /// Flies action `a` from `start`, then brakes: how many flight-model
     /// steps stay passable, and whether all of them do.
     fn fly(&self, start: Drone, a: usize, person: Option<Vec2>) -> (bool, usize) {
@@ -310,16 +345,12 @@ impl<P: Policy> Policy for Guard<P> {
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
         let (p, yaw) = (info.drone.position, info.drone.yaw);
         let (velocity, yaw_rate) = match self.last {
-            Some((step, q, last_yaw)) if info.step > step => {
-                let dt = (info.step - step) as f32 * self.airframe.control_period;
-                ((p - q) / dt, wrap_angle(yaw - last_yaw) / dt)
-            }
+            Some((step, before)) if info.step > step => self.velocity_now(before, info, step),
             _ => {
                 self.map.reset(p.truncate());
                 (Vec3::ZERO, 0.0)
             }
         };
-        self.last = Some((info.step, p, yaw));
         self.map.clear_ball(p, self.airframe.radius);
         self.integrate(obs, info, p, yaw);
         let wanted = self.inner.act(obs, info);
@@ -329,6 +360,7 @@ impl<P: Policy> Policy for Guard<P> {
             yaw,
             yaw_rate,
         };
+        self.last = Some((info.step, start));
         let person = self.person_at(obs, info, p, yaw);
         let flights: Vec<(bool, usize)> = (0..self.commands.len())
             .map(|a| self.fly(start, a, person))
