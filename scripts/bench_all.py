@@ -155,7 +155,14 @@ def render(out_dir):
             lambda r, t=t: f"{med([s['updates_per_sec'] / p['updates_per_sec'] for s, p in zip(r['train'][t]['skyfollow'], r['train'][t]['pytorch'])]):.2f}x" if r["train"][t]["pytorch"] else None)
         row(f"  act latency, batch 1 (us), {t} thread(s)",
             lambda r, s=sky: f"{med([x['act_latency_us'] for x in s(r)]):.0f}")
-    row("vector env, env-steps/s", lambda r: json.dumps(r["vector_env"]) if "vector_env" in r else None)
+    def vector(r):
+        rows = r.get("vector_env", {}).get("rows", [])
+        best = max(rows, key=lambda x: x["rust_vector"], default=None)
+        if best is None:
+            return None
+        return (f"{best['rust_vector']:,.0f} ({best['num_envs']} envs, {best['threads']} threads; "
+                f"gymnasium's SyncVectorEnv {best['sync_vector']:,.0f})")
+    row("vector env, env-steps/s (Rust vector env, best size)", vector)
     row("load average before / after", lambda r: f"{r['load_before']:.1f} / {r['load_after']:.1f}")
     lines += ["", END]
     text = open(STATUS).read()

@@ -17,6 +17,7 @@ pub struct EpisodeRow {
     pub episode: u64,
     pub seed: u64,
     #[serde(rename = "return")]
+    #[serde(serialize_with = "seven_digits")]
     pub episode_return: f64,
     pub length: usize,
     pub collided: u8,
@@ -26,15 +27,23 @@ pub struct EpisodeRow {
     pub end: String,
     /// Detected steps over the episode budget (NaN in older logs).
     #[serde(default = "nan")]
+    #[serde(serialize_with = "seven_digits")]
     pub follow_rate: f64,
+    #[serde(serialize_with = "seven_digits")]
     pub tracking_rate: f64,
+    #[serde(serialize_with = "seven_digits")]
     pub mean_centring_error: f64,
+    #[serde(serialize_with = "seven_digits")]
     pub mean_follow_distance: f64,
     /// Exploration diagnostics (NaN where a strategy has no such value).
+    #[serde(serialize_with = "seven_digits")]
     pub epsilon: f64,
+    #[serde(serialize_with = "seven_digits")]
     pub explore_fraction: f64,
+    #[serde(serialize_with = "seven_digits")]
     pub convergence_error: f64,
     /// Mean training loss over the episode's updates (NaN before learning starts).
+    #[serde(serialize_with = "seven_digits")]
     pub loss: f64,
     /// The episode was flown by `train.teacher`, not the agent (false in
     /// logs written before it existed). Learning curves leave these out.
@@ -44,6 +53,14 @@ pub struct EpisodeRow {
 
 fn nan() -> f64 {
     f64::NAN
+}
+
+/// A float column written to 7 significant digits: far finer than any
+/// table drawn from it, and about half the bytes of the shortest exact
+/// form (the committed results' `metrics.csv` files are most of the
+/// repository).
+fn seven_digits<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_f64(format!("{v:.6e}").parse().unwrap_or(*v))
 }
 
 /// Appends rows to a CSV log (`metrics.csv`, `evals.csv`) that a checkpoint
