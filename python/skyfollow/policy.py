@@ -196,6 +196,7 @@ class Policy:
             "sim.height": h,
             "sim.width": w,
             "task.actions": json.loads(self.metadata["actions"]),
+            "task.observation.proprio": self.metadata.get("proprio") == "true",
         }
 
     def sha256(self) -> str:

@@ -24,8 +24,9 @@ pub const ENSEMBLE_FORMAT: &str = "skyfollow-d3qn-ensemble";
 pub const MEMBERS_KEY: &str = "members";
 /// The most members a file may hold (each is a whole network to run per step).
 pub const MAX_MEMBERS: usize = 32;
-/// The metadata key with the action table, which every member must share.
-const ACTIONS_KEY: &str = "actions";
+/// The metadata keys every member must share and the file carries: the
+/// action table, and whether the frames carry the drone's own state.
+const SHARED_KEYS: [&str; 2] = ["actions", "proprio"];
 
 /// How many networks a policy file's metadata says it holds: 1 for a
 /// policy file, `members` (2 to [`MAX_MEMBERS`]) for an ensemble; an error
@@ -120,18 +121,25 @@ pub fn pack(sources: &[(Vec<u8>, String)], out: &Path) -> Result<usize, AgentErr
         ));
     };
     let (shape, n_actions) = Policy::shape_of(&first[..], first_name)?;
-    let actions = read_metadata(&first[..], first_name)?.remove(ACTIONS_KEY);
+    let first_meta = read_metadata(&first[..], first_name)?;
+    let shared: Vec<(&str, Option<&String>)> = SHARED_KEYS
+        .iter()
+        .map(|&k| (k, first_meta.get(k)))
+        .collect();
     let mut members = Vec::new();
     for (bytes, name) in sources {
         Policy::check_fit(bytes, name, shape, n_actions).map_err(|e| {
             AgentError::Format(format!("{e} (the first file, {first_name}, sets it)"))
         })?;
-        let theirs = read_metadata(&bytes[..], name)?.remove(ACTIONS_KEY);
-        if theirs != actions {
-            return Err(AgentError::Format(format!(
-                "{name}: its action table differs from {first_name}'s: the members of an \
-                 ensemble must command the same actions"
-            )));
+        let theirs = read_metadata(&bytes[..], name)?;
+        for &(key, want) in &shared {
+            if theirs.get(key) != want {
+                return Err(AgentError::Format(format!(
+                    "{name}: its metadata `{key}` (the action table, or the state in its frames) \
+                     differs from {first_name}'s: the members of an ensemble must see and command \
+                     alike"
+                )));
+            }
         }
         members.extend(read_members(bytes, name, shape, n_actions)?);
     }
@@ -165,8 +173,10 @@ pub fn pack(sources: &[(Vec<u8>, String)], out: &Path) -> Result<usize, AgentErr
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
     .collect();
-    if let Some(a) = actions {
-        meta.insert(ACTIONS_KEY.into(), a);
+    for (key, v) in shared {
+        if let Some(v) = v {
+            meta.insert(key.into(), v.clone());
+        }
     }
     save_f32_tensors(out, &tensors, meta)?;
     Ok(n)

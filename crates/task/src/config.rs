@@ -153,6 +153,9 @@ pub struct ObservationConfig {
     pub stack: usize,
     /// Depth (m) that maps to 1.0 (white); farther is clipped.
     pub d_max: f32,
+    /// Paint the drone's own velocity, yaw rate and height into each
+    /// frame's top two rows (`observation::PROPRIO_RANGES`).
+    pub proprio: bool,
 }
 
 impl Default for ObservationConfig {
@@ -162,6 +165,7 @@ impl Default for ObservationConfig {
             height: 84,
             stack: 4,
             d_max: 20.0,
+            proprio: false,
         }
     }
 }

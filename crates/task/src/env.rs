@@ -164,9 +164,11 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
         self.step = 0;
         self.done = false;
         let (detection, info) = self.observe(VelocityCommand::default())?;
-        let obs = self
-            .encoder
-            .reset(depth_of(&self.last_frame)?, detection.as_ref());
+        let obs = self.encoder.reset(
+            depth_of(&self.last_frame)?,
+            detection.as_ref(),
+            &self.last_frame.vehicle,
+        );
         self.was_detected = info.detected();
         Ok((obs, info))
     }
@@ -183,9 +185,11 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
         self.sim.apply(command, self.cfg.control_period)?;
         self.step += 1;
         let (detection, info) = self.observe(command)?;
-        let obs = self
-            .encoder
-            .push(depth_of(&self.last_frame)?, detection.as_ref());
+        let obs = self.encoder.push(
+            depth_of(&self.last_frame)?,
+            detection.as_ref(),
+            &self.last_frame.vehicle,
+        );
         let r = reward(
             &self.cfg.reward,
             &StepOutcome {

@@ -8,7 +8,7 @@
 
 use crate::config::ObservationConfig;
 use crate::detector::Detection;
-use skyfollow_sim::Image;
+use skyfollow_sim::{Image, VehicleState};
 
 /// One observation: `stack` frames of `height x width` u8 values, oldest
 /// first; `value / 255` is the `[0, 1]` intensity the network sees.
@@ -72,11 +72,13 @@ impl StateEncoder {
         }
     }
 
-    /// One frame from a depth-perspective image (metres) and the detection.
+    /// One frame from a depth-perspective image (metres) and the detection
+    /// (and, with `proprio`, the drone's own state).
     pub fn encode_frame(
         &mut self,
         depth: &Image<f32>,
         detection: Option<&Detection>,
+        vehicle: &VehicleState,
         out: &mut [u8],
     ) {
         let (w, h) = (self.cfg.width, self.cfg.height);
@@ -114,12 +116,20 @@ impl StateEncoder {
                 out[y * w + x0..y * w + x1].fill(255);
             }
         }
+        if self.cfg.proprio {
+            paint_proprio(vehicle, w, out);
+        }
     }
 
     /// Starts an episode: the stack becomes `stack` copies of this frame.
-    pub fn reset(&mut self, depth: &Image<f32>, detection: Option<&Detection>) -> Observation {
+    pub fn reset(
+        &mut self,
+        depth: &Image<f32>,
+        detection: Option<&Detection>,
+        vehicle: &VehicleState,
+    ) -> Observation {
         let mut first = std::mem::take(&mut self.frames[0]);
-        self.encode_frame(depth, detection, &mut first);
+        self.encode_frame(depth, detection, vehicle, &mut first);
         for f in self.frames.iter_mut().skip(1) {
             f.copy_from_slice(&first);
         }
@@ -129,9 +139,14 @@ impl StateEncoder {
     }
 
     /// Pushes the newest frame, dropping the oldest.
-    pub fn push(&mut self, depth: &Image<f32>, detection: Option<&Detection>) -> Observation {
+    pub fn push(
+        &mut self,
+        depth: &Image<f32>,
+        detection: Option<&Detection>,
+        vehicle: &VehicleState,
+    ) -> Observation {
         let mut slot = std::mem::take(&mut self.frames[self.head]);
-        self.encode_frame(depth, detection, &mut slot);
+        self.encode_frame(depth, detection, vehicle, &mut slot);
         self.frames[self.head] = slot;
         self.head = (self.head + 1) % self.cfg.stack;
         self.observation()
@@ -148,6 +163,43 @@ impl StateEncoder {
             height: self.cfg.height,
             width: self.cfg.width,
             data,
+        }
+    }
+}
+
+/// The rows `proprio` paints, from the top.
+pub const PROPRIO_ROWS: usize = 2;
+
+/// What `proprio` paints, each `(lo, hi)` mapped to 0..255: forward and
+/// rightward body-frame velocity (m/s), vertical velocity (m/s, NED, + down),
+/// yaw rate (rad/s) and height above the takeoff point (m).
+pub const PROPRIO_RANGES: [(f32, f32); 5] = [
+    (-2.5, 2.5),
+    (-2.5, 2.5),
+    (-1.5, 1.5),
+    (-1.6, 1.6),
+    (0.0, 4.0),
+];
+
+/// The drone's own state in the frame's top two rows, one band of
+/// `width / 5` pixels per value of [`PROPRIO_RANGES`], so that a network
+/// that reads images reads it too (the odometry and the altitude a real
+/// drone's autopilot reports).
+fn paint_proprio(v: &VehicleState, w: usize, out: &mut [u8]) {
+    let (s, c) = v.pose.yaw.sin_cos();
+    let vel = v.velocity;
+    let values = [
+        c * vel.x + s * vel.y,
+        -s * vel.x + c * vel.y,
+        vel.z,
+        v.yaw_rate,
+        -v.pose.position.z,
+    ];
+    let band = w / values.len();
+    for (i, (x, (lo, hi))) in values.iter().zip(PROPRIO_RANGES).enumerate() {
+        let q = (((x - lo) / (hi - lo)).clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+        for row in 0..PROPRIO_ROWS {
+            out[row * w + i * band..row * w + (i + 1) * band].fill(q);
         }
     }
 }
@@ -223,6 +275,7 @@ mod tests {
             height: h,
             stack: k,
             d_max: 20.0,
+            proprio: false,
         }
     }
 
@@ -230,7 +283,7 @@ mod tests {
     fn depth_is_normalised_and_clipped() {
         let mut e = StateEncoder::new(cfg(4, 1, 1));
         let img = depth(4, 1, |x, _| [0.0, 10.0, 20.0, 50.0][x]);
-        let o = e.reset(&img, None);
+        let o = e.reset(&img, None, &VehicleState::default());
         assert_eq!(o.data, vec![0, 128, 255, 255]);
     }
 
@@ -243,7 +296,7 @@ mod tests {
             score: 1.0,
             bbox: [0.2, 0.3, 0.5, 0.9],
         };
-        let o = e.reset(&img, Some(&d));
+        let o = e.reset(&img, Some(&d), &VehicleState::default());
         let f = o.to_f32();
         for y in 0..10 {
             for x in 0..10 {
@@ -262,15 +315,35 @@ mod tests {
     fn stack_keeps_order_and_resets_between_episodes() {
         let mut e = StateEncoder::new(cfg(1, 1, 3));
         let at = |m: f32| depth(1, 1, move |_, _| m);
-        e.reset(&at(2.0), None);
-        e.push(&at(4.0), None);
-        let o = e.push(&at(6.0), None);
+        e.reset(&at(2.0), None, &VehicleState::default());
+        e.push(&at(4.0), None, &VehicleState::default());
+        let o = e.push(&at(6.0), None, &VehicleState::default());
         assert_eq!(o.data, vec![26, 51, 77]); // oldest first
                                               // a new episode must not see the last episode's frames
-        let o = e.reset(&at(20.0), None);
+        let o = e.reset(&at(20.0), None, &VehicleState::default());
         assert_eq!(o.data, vec![255, 255, 255]);
-        let o = e.push(&at(0.0), None);
+        let o = e.push(&at(0.0), None, &VehicleState::default());
         assert_eq!(o.data, vec![255, 255, 0]);
+    }
+
+    #[test]
+    fn proprio_paints_the_drones_state_in_the_top_rows_only() {
+        let mut c = cfg(10, 4, 1);
+        c.proprio = true;
+        let mut e = StateEncoder::new(c);
+        let img = depth(10, 4, |_, _| 10.0);
+        let mut v = VehicleState::default();
+        v.pose.yaw = std::f32::consts::FRAC_PI_2; // facing east (+y)
+        v.velocity = glam::Vec3::new(0.0, 2.5, 1.5); // forward at 2.5 m/s, descending
+        v.pose.position.z = -2.0; // 2 m up
+        let o = e.reset(&img, None, &v);
+        // Bands of 10 / 5 = 2 px: forward 255, rightward 128, down 255,
+        // yaw rate 128, height 128; then the depth below.
+        for row in 0..PROPRIO_ROWS {
+            let r = &o.data[row * 10..row * 10 + 10];
+            assert_eq!(r, [255, 255, 128, 128, 255, 255, 128, 128, 128, 128]);
+        }
+        assert!(o.data[20..].iter().all(|&x| x == 128));
     }
 
     #[test]
@@ -296,7 +369,7 @@ mod tests {
     fn resized_observation_is_encoded_at_config_size() {
         let mut e = StateEncoder::new(cfg(8, 6, 1));
         let img = depth(32, 24, |_, _| 10.0);
-        let o = e.reset(&img, None);
+        let o = e.reset(&img, None, &VehicleState::default());
         assert_eq!(o.data.len(), 48);
         assert!(o.data.iter().all(|&v| v == 128));
     }

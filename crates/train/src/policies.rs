@@ -182,6 +182,20 @@ pub fn policy_actions(spec: &str) -> anyhow::Result<Option<Vec<ActionSpec>>> {
     Ok(actions.flatten())
 }
 
+/// The policy-file metadata key saying its observations carry the drone's
+/// own state (`task.observation.proprio`); absent means they do not.
+pub const PROPRIO_KEY: &str = "proprio";
+
+/// Whether a policy file (every file of an ensemble) was trained with the
+/// drone's state painted into its frames; `None` for named policies.
+pub fn policy_proprio(spec: &str) -> anyhow::Result<Option<bool>> {
+    agreed(spec, "task.observation.proprio", |path| {
+        let v = skyfollow_agent::Policy::file_metadata(path, PROPRIO_KEY)
+            .with_context(|| format!("cannot load policy {}", path.display()))?;
+        Ok(v.as_deref() == Some("true"))
+    })
+}
+
 /// Makes `cfg` render and encode observations of `shape` (the camera at the
 /// observation's resolution, as the shipped configs train), so that a policy
 /// file runs without the config it was trained with.
@@ -221,6 +235,7 @@ pub fn airframe<S: Simulator, D: Detector>(cfg: &RunConfig, env: &FollowEnv<S, D
         control_period: cfg.task.control_period,
         fov_h: env.sim().camera().fov_h,
         d_max: cfg.task.observation.d_max,
+        proprio: cfg.task.observation.proprio,
     }
 }
 

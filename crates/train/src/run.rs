@@ -287,6 +287,9 @@ fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
         crate::policies::ACTIONS_KEY,
         serde_json::to_string(&cfg.task.actions)?,
     );
+    if cfg.task.observation.proprio {
+        agent.set_policy_metadata(crate::policies::PROPRIO_KEY, "true".into());
+    }
     if cfg.agent.mirror_probability > 0.0 {
         agent.set_action_mirror(mirror_twins(&cfg.task.actions)?)?;
     }

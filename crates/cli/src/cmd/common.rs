@@ -128,6 +128,19 @@ impl TaskArgs {
                 cfg.validate()?;
             }
         }
+        if let Some(p) = skyfollow_train::policies::policy_proprio(policy)? {
+            if p != cfg.task.observation.proprio {
+                if self.names(&["task.observation.proprio"])? {
+                    anyhow::bail!(
+                        "{policy} was trained with task.observation.proprio = {p}, the config \
+                         sets {}: leave it unset to use the file's",
+                        cfg.task.observation.proprio
+                    );
+                }
+                eprintln!("note: task.observation.proprio = {p} as {policy} was trained");
+                cfg.task.observation.proprio = p;
+            }
+        }
         let shape_keys = [
             "task.observation.stack",
             "task.observation.width",

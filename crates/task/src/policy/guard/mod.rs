@@ -147,6 +147,9 @@ pub struct Airframe {
     pub fov_h: f32,
     /// Depth (m) of a frame's 1.0 (`task.observation.d_max`).
     pub d_max: f32,
+    /// The frames' top rows hold the drone's state, not depth
+    /// (`task.observation.proprio`).
+    pub proprio: bool,
 }
 
 /// A policy behind the guard.
@@ -231,7 +234,12 @@ impl<P: Policy> Guard<P> {
         }
         let mut rays = std::mem::take(&mut self.rays);
         rays.clear();
-        for j in 0..h {
+        let first_row = if self.airframe.proprio {
+            crate::observation::PROPRIO_ROWS
+        } else {
+            0
+        };
+        for j in first_row..h {
             for i in 0..w {
                 let b = self.body[j * w + i];
                 let dir = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
