@@ -13,3 +13,16 @@ skyfollow eval --policy models/follower.safetensors $C --set 'sim.figure="full"'
     --per-world $OUT/ground-truth-full.csv > $OUT/ground-truth-full.json
 skyfollow eval --policy models/follower.safetensors $C --set 'sim.figure="full"' --detector ssdlite --json \
     --per-world $OUT/ssdlite-full.csv > $OUT/ssdlite-full.json
+# Students of the guarded recipe taught on the human figure, seed 7
+# (docs/results/planner/runs/follower-hg-full{,noise}-s7/; 240k steps):
+C="--config configs/follow.toml --config configs/actions-17.toml --config configs/planner.toml --config configs/guard.toml"
+skyfollow train $C --set planner.w_blind=4.0 --set 'sim.figure="full"' --seed 7 --steps 240000 --run-dir runs/follower-hg-full-s7
+skyfollow train $C --set planner.w_blind=4.0 --set 'sim.figure="full"' \
+    --set 'detector.ground_truth.noise_profile="ssdlite"' --seed 7 --steps 240000 --run-dir runs/follower-hg-fullnoise-s7
+for r in full fullnoise; do
+  E="--config configs/guard.toml --world generated --world-seeds 100000..100010 --seed 1000 --set sim.figure=\"full\""
+  skyfollow eval --policy runs/follower-hg-$r-s7/best.safetensors $E --json \
+      --per-world $OUT/student-$r-ground-truth.csv > $OUT/student-$r-ground-truth.json
+  skyfollow eval --policy runs/follower-hg-$r-s7/best.safetensors $E --detector ssdlite --json \
+      --per-world $OUT/student-$r-ssdlite.csv > $OUT/student-$r-ssdlite.json
+done
