@@ -648,7 +648,8 @@ pub struct PolicyTensors {
     pub metadata: HashMap<String, String>,
 }
 
-/// A trained policy loaded for evaluation: the online network only, run by
+/// A trained policy loaded for evaluation: one network (the online one, or
+/// its average with `average_tau`; an ensemble file holds several), run by
 /// the fused CPU forward (the same numbers as the agent's own `act_greedy`).
 pub struct Policy {
     layout: NetLayout,
@@ -800,7 +801,7 @@ impl Policy {
         })
     }
 
-    /// Online Q-values of a stacked u8 observation.
+    /// The network's Q-values of a stacked u8 observation.
     pub fn q_values(&self, obs: &[u8]) -> Result<Vec<f32>, AgentError> {
         let s = self.layout.shape;
         if obs.len() != s.len() {
