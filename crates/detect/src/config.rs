@@ -91,6 +91,15 @@ pub struct SsdliteConfig {
     /// (recall on Simple's flown frames 0.82 -> 0.91, docs/detectors.md);
     /// 1 is off.
     pub zoom: f32,
+    /// Where the magnified crop is centred, `[x, y]` as fractions of the
+    /// image's width and height (moved in to stay inside it). Default
+    /// `[0.5, 0.5]`.
+    pub zoom_centre: [f32; 2],
+    /// Also run on the image shrunk `shrink` times, in the middle of a
+    /// mid-grey canvas, and merge the boxes: a close person (taller than
+    /// about half the frame) is found less often than one a third of its
+    /// height. Costs another pass. Default 1 (off).
+    pub shrink: f32,
     /// Graph cut; see [`GraphConfig`].
     pub graph: GraphConfig,
     /// Anchor generator; see [`AnchorConfig`].
@@ -109,6 +118,8 @@ impl Default for SsdliteConfig {
             score_converter: ScoreConverter::Sigmoid,
             box_scale_factors: [10.0, 10.0, 5.0, 5.0],
             zoom: 2.0,
+            zoom_centre: [0.5, 0.5],
+            shrink: 1.0,
             graph: GraphConfig::default(),
             anchors: AnchorConfig::default(),
         }
@@ -155,6 +166,18 @@ impl SsdliteConfig {
             return Err(format!(
                 "bad value for `zoom`: {}: expected a number from 1 (off) to 8",
                 self.zoom
+            ));
+        }
+        if !(self.shrink >= 1.0 && self.shrink <= 8.0) {
+            return Err(format!(
+                "bad value for `shrink`: {}: expected a number from 1 (off) to 8",
+                self.shrink
+            ));
+        }
+        if !self.zoom_centre.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return Err(format!(
+                "bad value for `zoom_centre`: {:?}: expected [x, y], each in [0, 1]",
+                self.zoom_centre
             ));
         }
         if self.graph.width == 0 || self.graph.height == 0 {
@@ -215,6 +238,19 @@ mod tests {
             ..Default::default()
         };
         assert!(bad.validate().unwrap_err().contains("\"cat\""));
+        let bad = SsdliteConfig {
+            shrink: 0.5,
+            ..Default::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("`shrink`: 0.5"));
+        let bad = SsdliteConfig {
+            zoom_centre: [0.5, 1.2],
+            ..Default::default()
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .contains("`zoom_centre`: [0.5, 1.2]"));
     }
 
     /// The `[detector.ssdlite]` example in docs/detectors.md spells out the

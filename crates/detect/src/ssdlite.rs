@@ -29,6 +29,10 @@ pub struct SsdliteDetector {
     height: usize,
     /// [`SsdliteConfig::zoom`].
     zoom: f32,
+    /// [`SsdliteConfig::zoom_centre`].
+    zoom_centre: [f32; 2],
+    /// [`SsdliteConfig::shrink`].
+    shrink: f32,
     /// Reused input buffer, so a frame allocates only tract's tensors.
     input: Vec<f32>,
 }
@@ -69,6 +73,8 @@ impl SsdliteDetector {
             width: g.width,
             height: g.height,
             zoom: config.zoom,
+            zoom_centre: config.zoom_centre,
+            shrink: config.shrink,
             input: Vec::new(),
         };
         // One run on a grey frame checks the output shapes against the
@@ -87,17 +93,24 @@ impl SsdliteDetector {
     }
 
     /// Detections in an RGB(A) image of any size, boxes normalised to it
-    /// (and in its magnified centre, with `zoom`).
+    /// (and in its magnified centre, with `zoom`; and in it shrunk on a
+    /// grey canvas, with `shrink`).
     pub fn detect_image(&mut self, image: &Image<u8>) -> Result<Vec<Detection>, DetectError> {
-        let whole = self.run(image)?;
-        if self.zoom <= 1.0 {
-            return Ok(whole);
+        let mut found = self.run(image)?;
+        if self.zoom <= 1.0 && self.shrink <= 1.0 {
+            return Ok(found);
         }
-        let (crop, window) = crate::zoom::centre_crop(image, self.zoom);
-        let centre = self.run(&crop)?;
-        Ok(self
-            .post
-            .suppress(crate::zoom::merge(whole, centre, window)))
+        if self.zoom > 1.0 {
+            let (crop, window) = crate::zoom::crop(image, self.zoom, self.zoom_centre);
+            let centre = self.run(&crop)?;
+            found = crate::zoom::merge(found, centre, window);
+        }
+        if self.shrink > 1.0 {
+            let (canvas, window) = crate::zoom::padded(image, self.shrink);
+            let small = self.run(&canvas)?;
+            found.extend(crate::zoom::unpad(small, window));
+        }
+        Ok(self.post.suppress(found))
     }
 
     /// One pass of the network and the post-processing over `image`.

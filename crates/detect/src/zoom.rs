@@ -1,21 +1,26 @@
-//! A second look at the image's centre, magnified: the followed person is
+//! A second look at the image's centre, magnified (and a third at the image
+//! shrunk, for people too close): the followed person is
 //! kept near the centre, and from about 4 m on is smaller than SSD's
 //! smallest anchors (0.2 of the input side), where SSDLite rarely finds
 //! them (docs/detectors.md, "The threshold, and the centre magnified"). The
-//! detector runs on the whole image and on [`centre_crop`]; [`merge`] maps
+//! detector runs on the whole image and on [`crop`]; [`merge`] maps
 //! the crop's boxes back, and non-maximum suppression then keeps the best
 //! of overlapping ones.
 
 use skyfollow_sim::Image;
 use skyfollow_task::detector::Detection;
 
-/// The central `1/zoom` of each side of `image`, and its window
+/// `1/zoom` of each side of `image` round `centre` (normalised; moved in
+/// as far as the crop needs to stay inside the image), and its window
 /// `[x0, y0, x1, y1]` normalised to the image.
-pub fn centre_crop(image: &Image<u8>, zoom: f32) -> (Image<u8>, [f32; 4]) {
+pub fn crop(image: &Image<u8>, zoom: f32, centre: [f32; 2]) -> (Image<u8>, [f32; 4]) {
     let (w, h, c) = (image.width, image.height, image.channels);
     let cw = ((w as f32 / zoom).round() as usize).clamp(1, w.max(1));
     let ch = ((h as f32 / zoom).round() as usize).clamp(1, h.max(1));
-    let (x0, y0) = ((w - cw) / 2, (h - ch) / 2);
+    let start = |side: usize, part: usize, at: f32| {
+        ((at * side as f32 - part as f32 / 2.0).floor().max(0.0) as usize).min(side - part)
+    };
+    let (x0, y0) = (start(w, cw, centre[0]), start(h, ch, centre[1]));
     let mut data = Vec::with_capacity(cw * ch * c);
     for y in y0..y0 + ch {
         let row = (y * w + x0) * c;
@@ -36,10 +41,58 @@ pub fn centre_crop(image: &Image<u8>, zoom: f32) -> (Image<u8>, [f32; 4]) {
     (crop, window)
 }
 
+/// `image` in the middle of a mid-grey canvas `shrink` times its size (a
+/// close person made as small as the sizes the detector finds best), and
+/// the image's window `[x0, y0, x1, y1]` normalised to the canvas.
+pub fn padded(image: &Image<u8>, shrink: f32) -> (Image<u8>, [f32; 4]) {
+    let (w, h, c) = (image.width, image.height, image.channels);
+    let pw = ((w as f32 * shrink).round() as usize).max(w);
+    let ph = ((h as f32 * shrink).round() as usize).max(h);
+    let (x0, y0) = ((pw - w) / 2, (ph - h) / 2);
+    let mut data = vec![128u8; pw * ph * c];
+    for y in 0..h {
+        let to = ((y0 + y) * pw + x0) * c;
+        data[to..to + w * c].copy_from_slice(&image.data[y * w * c..(y + 1) * w * c]);
+    }
+    let window = [
+        x0 as f32 / pw as f32,
+        y0 as f32 / ph as f32,
+        (x0 + w) as f32 / pw as f32,
+        (y0 + h) as f32 / ph as f32,
+    ];
+    let canvas = Image {
+        width: pw,
+        height: ph,
+        channels: c,
+        data,
+    };
+    (canvas, window)
+}
+
+/// The canvas's boxes (normalised to the canvas, the image at `window` in
+/// it) mapped into the image and clipped to it; a box left with no area
+/// is dropped.
+pub fn unpad(boxes: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
+    let (sx, sy) = (window[2] - window[0], window[3] - window[1]);
+    boxes
+        .into_iter()
+        .filter_map(|d| {
+            let b = d.bbox;
+            let bbox = [
+                ((b[0] - window[0]) / sx).clamp(0.0, 1.0),
+                ((b[1] - window[1]) / sy).clamp(0.0, 1.0),
+                ((b[2] - window[0]) / sx).clamp(0.0, 1.0),
+                ((b[3] - window[1]) / sy).clamp(0.0, 1.0),
+            ];
+            (bbox[2] > bbox[0] && bbox[3] > bbox[1]).then_some(Detection { bbox, ..d })
+        })
+        .collect()
+}
+
 /// The whole image's boxes and the crop's (normalised to the crop, its
-/// `window` in the image), as one list: a crop box within `EDGE` of the
-/// crop's edge is dropped (it is cut there; the whole image's pass sees
-/// that person), and so is one lying mostly inside a box of the whole
+/// `window` in the image), as one list: a crop box within `EDGE` of an
+/// edge the crop cuts through the image is dropped (it is cut there; the
+/// whole image's pass sees that person), and so is one lying mostly inside a box of the whole
 /// image (a part of a person found whole: the magnified torso); the
 /// others are mapped into the image. The caller suppresses overlaps.
 pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
@@ -49,9 +102,22 @@ pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) 
     const INSIDE: f32 = 0.7;
     let (sx, sy) = (window[2] - window[0], window[3] - window[1]);
     let found = whole.len();
+    // Which of the crop's edges (x0, y0, x1, y1) lie inside the image.
+    let inner = [
+        window[0] > 0.0,
+        window[1] > 0.0,
+        window[2] < 1.0,
+        window[3] < 1.0,
+    ];
     for d in crop {
         let b = d.bbox;
-        if b[0] <= EDGE || b[1] <= EDGE || b[2] >= 1.0 - EDGE || b[3] >= 1.0 - EDGE {
+        let cut = [
+            b[0] <= EDGE,
+            b[1] <= EDGE,
+            b[2] >= 1.0 - EDGE,
+            b[3] >= 1.0 - EDGE,
+        ];
+        if (0..4).any(|i| inner[i] && cut[i]) {
             continue;
         }
         let bbox = [
@@ -100,7 +166,7 @@ mod tests {
             channels: 3,
             data: (0..w * h * 3).map(|i| i as u8).collect(),
         };
-        let (crop, window) = centre_crop(&image, 2.0);
+        let (crop, window) = crop(&image, 2.0, [0.5, 0.5]);
         assert_eq!((crop.width, crop.height, crop.channels), (5, 4, 3));
         assert_eq!(window, [0.2, 0.25, 0.7, 0.75]);
         // Its first pixel is the image's (2, 2).
@@ -112,8 +178,66 @@ mod tests {
             &crop.data[crop.data.len() - 3..],
             &image.data[last..last + 3]
         );
-        let (same, all) = centre_crop(&image, 1.0);
-        assert_eq!((same.data, all), (image.data, [0.0, 0.0, 1.0, 1.0]));
+        let (same, all) = super::crop(&image, 1.0, [0.5, 0.5]);
+        assert_eq!((&same.data, all), (&image.data, [0.0, 0.0, 1.0, 1.0]));
+        // Moved down: its bottom stops at the image's.
+        let (low, window) = super::crop(&image, 2.0, [0.5, 0.9]);
+        assert_eq!((low.width, low.height), (5, 4));
+        assert_eq!(window, [0.2, 0.5, 0.7, 1.0]);
+        let first = (4 * w + 2) * 3;
+        assert_eq!(&low.data[..3], &image.data[first..first + 3]);
+    }
+
+    #[test]
+    fn the_padded_canvas_holds_the_image_in_its_middle_and_boxes_map_back() {
+        let (w, h) = (4, 2);
+        let image = Image {
+            width: w,
+            height: h,
+            channels: 3,
+            data: (0..w * h * 3).map(|i| i as u8).collect(),
+        };
+        let (canvas, window) = padded(&image, 2.0);
+        assert_eq!((canvas.width, canvas.height), (8, 4));
+        assert_eq!(window, [0.25, 0.25, 0.75, 0.75]);
+        assert_eq!(&canvas.data[..3], &[128, 128, 128]);
+        // The image's first pixel is the canvas's (2, 1).
+        let first = (8 + 2) * 3;
+        assert_eq!(&canvas.data[first..first + 3 * w], &image.data[..3 * w]);
+        let boxes = vec![
+            // The image's left half.
+            person(0.9, [0.25, 0.25, 0.5, 0.75]),
+            // Reaching into the padding: clipped.
+            person(0.8, [0.6, 0.1, 0.9, 0.5]),
+            // All padding: dropped.
+            person(0.7, [0.0, 0.0, 0.2, 0.2]),
+        ];
+        let got = unpad(boxes, window);
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert_eq!(got[0].bbox, [0.0, 0.0, 0.5, 1.0]);
+        let want = [0.7, 0.0, 1.0, 0.5];
+        assert!(
+            got[1]
+                .bbox
+                .iter()
+                .zip(want)
+                .all(|(a, b)| (a - b).abs() < 1e-6),
+            "{got:?}"
+        );
+    }
+
+    #[test]
+    fn a_crop_edge_on_the_image_edge_does_not_cut() {
+        // The crop's bottom is the image's: a box reaching it is kept;
+        // one reaching its top (inside the image) is dropped.
+        let window = [0.25, 0.5, 0.75, 1.0];
+        let crop = vec![
+            person(0.9, [0.4, 0.2, 0.6, 0.995]),
+            person(0.8, [0.1, 0.005, 0.2, 0.5]),
+        ];
+        let got = merge(Vec::new(), crop, window);
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(got[0].score, 0.9);
     }
 
     #[test]

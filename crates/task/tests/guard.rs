@@ -99,3 +99,36 @@ fn hovering_clear_of_everything_is_left_alone() {
     assert_eq!(run(&mut e, &mut g), bare);
     assert_eq!(g.overrides(), 0);
 }
+
+#[test]
+fn a_person_the_boxes_lost_is_remembered_for_person_memory_seconds() {
+    // Seen at reset, then no box for a second (a detector's miss) while
+    // the drone stands 1.2 m short of where they were: flying on at 2 m/s
+    // is vetoed only while they are remembered.
+    let mut e = env();
+    let (obs, seen) = e.reset(3).unwrap();
+    assert!(
+        seen.detected(),
+        "the tiny world's person is in view at reset"
+    );
+    let person = seen.person.unwrap().position;
+    let mut lost = seen.clone();
+    lost.detection = None;
+    lost.step = 4;
+    let to = (person - seen.drone.position).truncate();
+    let stop = to.length() - 1.2;
+    lost.drone.position += (to.normalize() * stop).extend(0.0);
+    lost.drone.yaw = to.y.atan2(to.x);
+    let flies_on = |memory: f32| {
+        let cfg = GuardConfig {
+            person_memory: memory,
+            ..GuardConfig::default()
+        };
+        let mut g = guarded(&e, 1, cfg);
+        g.act(&obs, &seen);
+        g.act(&obs, &lost) == 1
+    };
+    assert!(flies_on(0.0), "forgotten with the box");
+    assert!(!flies_on(2.0), "remembered for 2 s");
+    assert!(flies_on(0.5), "a second later, past a memory of 0.5 s");
+}

@@ -10,7 +10,8 @@
 //! braked with the table's hover for `brake_steps` more; an action whose
 //! flight passes within `margin` of something seen (or, with `unknown =
 //! "blocked"`, of space never seen), or of the person placed from their box
-//! and walking at the drone at `person_speed`, is unsafe. The follower's action is
+//! and walking at the drone at `person_speed` (remembered for
+//! `person_memory` seconds once the boxes stop), is unsafe. The follower's action is
 //! kept when it is safe; otherwise the guard takes the safe action the
 //! follower scores best ([`Policy::action_costs`]: a trained follower's
 //! negated Q-values), and with none safe the one that stays passable
@@ -87,6 +88,11 @@ pub struct GuardConfig {
     /// drone at this speed (m/s) after a quarter of a second; a negative
     /// value leaves the person out.
     pub person_speed: f32,
+    /// Seconds the person is remembered where their box last placed them
+    /// once the boxes stop (a detector's miss, or the person out of view),
+    /// walking at the drone at `person_speed` from when they were last
+    /// seen; 0 forgets them with the box.
+    pub person_memory: f32,
 }
 
 impl Default for GuardConfig {
@@ -103,6 +109,7 @@ impl Default for GuardConfig {
             range: 8.0,
             carve_stride: 5,
             person_speed: 0.5,
+            person_memory: 0.0,
         }
     }
 }
@@ -112,7 +119,10 @@ impl GuardConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_all(
             "guard",
-            &[("margin", self.margin)],
+            &[
+                ("margin", self.margin),
+                ("person_memory", self.person_memory),
+            ],
             |v| v.is_finite() && v >= 0.0,
             "a finite number >= 0",
         )?;
@@ -163,6 +173,8 @@ pub struct Guard<P> {
     /// The last step's index and the drone's estimated state then, for
     /// the velocity estimate.
     last: Option<(usize, Drone)>,
+    /// The step the person was last placed from a box, and where.
+    seen: Option<(usize, Vec2)>,
     overrides: u64,
     /// The frame's rays (scratch).
     rays: Vec<(Vec3, f32, bool)>,
@@ -185,6 +197,7 @@ impl<P: Policy> Guard<P> {
             commands,
             airframe,
             last: None,
+            seen: None,
             overrides: 0,
             rays: Vec::new(),
             body: Vec::new(),
@@ -308,17 +321,38 @@ impl<P: Policy> Guard<P> {
         )
     }
 
+    /// The person to keep clear of at step `step`: placed from this
+    /// step's box, else remembered for `person_memory` seconds; with the
+    /// seconds since they were seen.
+    fn person(
+        &mut self,
+        obs: &Observation,
+        info: &StepInfo,
+        eye: Vec3,
+        yaw: f32,
+    ) -> Option<(Vec2, f32)> {
+        if let Some(q) = self.person_at(obs, info, eye, yaw) {
+            self.seen = Some((info.step, q));
+            return Some((q, 0.0));
+        }
+        let (step, q) = self.seen?;
+        let age = info.step.saturating_sub(step) as f32 * self.airframe.control_period;
+        (age <= self.cfg.person_memory).then_some((q, age))
+    }
+
     /// Flies action `a` from `start`, then brakes: how many flight-model
-    /// steps stay passable, and whether all of them do.
-    fn fly(&self, start: Drone, a: usize, person: Option<Vec2>) -> (bool, usize) {
+    /// steps stay passable, and whether all of them do. The person (where
+    /// they were seen `age` seconds ago) walks at the drone at
+    /// `person_speed` from a quarter of a second after they were seen.
+    fn fly(&self, start: Drone, a: usize, person: Option<(Vec2, f32)>) -> (bool, usize) {
         let need_seen = self.cfg.unknown == UnknownSpace::Blocked;
         let radius = self.airframe.radius + self.cfg.margin;
         let dt = self.airframe.control_period / self.cfg.substeps as f32;
         let mut d = start;
         let mut n = 0;
-        let toward = person.map(|q| {
+        let toward = person.map(|(q, age)| {
             let to = start.position.truncate() - q;
-            (q, to.normalize_or_zero(), to.length())
+            (q, to.normalize_or_zero(), to.length(), age)
         });
         for k in 0..=self.cfg.brake_steps {
             let cmd = self.commands[if k == 0 { a } else { self.hover }];
@@ -329,8 +363,8 @@ impl<P: Policy> Guard<P> {
                 }
                 n += 1;
                 let t = n as f32 * dt;
-                if let Some((q, dir, gap)) = toward.filter(|_| self.cfg.person_speed >= 0.0) {
-                    let walked = (self.cfg.person_speed * (t - 0.25).max(0.0)).min(gap);
+                if let Some((q, dir, gap, age)) = toward.filter(|_| self.cfg.person_speed >= 0.0) {
+                    let walked = (self.cfg.person_speed * (age + t - 0.25).max(0.0)).min(gap);
                     let near = (d.position.truncate() - (q + dir * walked)).length();
                     if -d.position.z < PERSON_HEIGHT + radius && near < PERSON_RADIUS + radius {
                         return (false, n - 1);
@@ -348,6 +382,7 @@ impl<P: Policy> Policy for Guard<P> {
     }
     fn reset(&mut self, seed: u64) {
         self.last = None;
+        self.seen = None;
         self.inner.reset(seed);
     }
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
@@ -369,7 +404,7 @@ impl<P: Policy> Policy for Guard<P> {
             yaw_rate,
         };
         self.last = Some((info.step, start));
-        let person = self.person_at(obs, info, p, yaw);
+        let person = self.person(obs, info, p, yaw);
         let flights: Vec<(bool, usize)> = (0..self.commands.len())
             .map(|a| self.fly(start, a, person))
             .collect();
