@@ -26,19 +26,20 @@ pub fn crop(image: &Image<u8>, zoom: f32, centre: [f32; 2]) -> (Image<u8>, [f32;
         let row = (y * w + x0) * c;
         data.extend_from_slice(&image.data[row..row + cw * c]);
     }
-    let window = [
-        x0 as f32 / w as f32,
-        y0 as f32 / h as f32,
-        (x0 + cw) as f32 / w as f32,
-        (y0 + ch) as f32 / h as f32,
-    ];
     let crop = Image {
         width: cw,
         height: ch,
         channels: c,
         data,
     };
-    (crop, window)
+    (crop, window([x0, y0], [cw, ch], [w, h]))
+}
+
+/// The window `[x0, y0, x1, y1]` of a `size` rectangle at `at` (pixels) in
+/// an `outer` one, normalised to the outer.
+fn window(at: [usize; 2], size: [usize; 2], outer: [usize; 2]) -> [f32; 4] {
+    let f = |i: usize, d: usize| (at[i] + d) as f32 / outer[i] as f32;
+    [f(0, 0), f(1, 0), f(0, size[0]), f(1, size[1])]
 }
 
 /// `image` in the middle of a mid-grey canvas `shrink` times its size (a
@@ -54,19 +55,13 @@ pub fn padded(image: &Image<u8>, shrink: f32) -> (Image<u8>, [f32; 4]) {
         let to = ((y0 + y) * pw + x0) * c;
         data[to..to + w * c].copy_from_slice(&image.data[y * w * c..(y + 1) * w * c]);
     }
-    let window = [
-        x0 as f32 / pw as f32,
-        y0 as f32 / ph as f32,
-        (x0 + w) as f32 / pw as f32,
-        (y0 + h) as f32 / ph as f32,
-    ];
     let canvas = Image {
         width: pw,
         height: ph,
         channels: c,
         data,
     };
-    (canvas, window)
+    (canvas, window([x0, y0], [w, h], [pw, ph]))
 }
 
 /// The canvas's boxes (normalised to the canvas, the image at `window` in
