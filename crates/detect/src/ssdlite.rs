@@ -110,7 +110,7 @@ impl SsdliteDetector {
             let small = self.run(&canvas)?;
             found.extend(crate::zoom::unpad(small, window));
         }
-        Ok(self.post.suppress(found))
+        Ok(self.post.suppress(crate::zoom::drop_parts(found)))
     }
 
     /// One pass of the network and the post-processing over `image`.

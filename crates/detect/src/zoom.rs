@@ -3,9 +3,10 @@
 //! kept near the centre, and from about 4 m on is smaller than SSD's
 //! smallest anchors (0.2 of the input side), where SSDLite rarely finds
 //! them (docs/detectors.md, "The threshold, and the centre magnified"). The
-//! detector runs on the whole image and on [`crop`]; [`merge`] maps
-//! the crop's boxes back, and non-maximum suppression then keeps the best
-//! of overlapping ones.
+//! detector runs on the whole image, on [`crop`] and on [`padded`];
+//! [`merge`] and [`unpad`] map the boxes back, [`drop_parts`] drops those
+//! lying inside a larger one, and non-maximum suppression then keeps the
+//! best of overlapping ones.
 
 use skyfollow_sim::Image;
 use skyfollow_task::detector::Detection;
@@ -84,19 +85,15 @@ pub fn unpad(boxes: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
         .collect()
 }
 
-/// The whole image's boxes and the crop's (normalised to the crop, its
-/// `window` in the image), as one list: a crop box within `EDGE` of an
-/// edge the crop cuts through the image is dropped (it is cut there; the
-/// whole image's pass sees that person), and so is one lying mostly inside a box of the whole
-/// image (a part of a person found whole: the magnified torso); the
-/// others are mapped into the image. The caller suppresses overlaps.
+/// The crop's boxes (normalised to the crop, its `window` in the image)
+/// mapped into the image: a box within `EDGE` of an edge the crop cuts
+/// through the image is dropped (it is cut there; the whole image's look
+/// sees that person). The caller drops parts ([`drop_parts`]) and
+/// suppresses overlaps.
 pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
     /// Of the crop's side.
     const EDGE: f32 = 0.02;
-    /// Of the crop box's area.
-    const INSIDE: f32 = 0.7;
     let (sx, sy) = (window[2] - window[0], window[3] - window[1]);
-    let found = whole.len();
     // Which of the crop's edges (x0, y0, x1, y1) lie inside the image.
     let inner = [
         window[0] > 0.0,
@@ -121,15 +118,32 @@ pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) 
             window[0] + b[2] * sx,
             window[1] + b[3] * sy,
         ];
-        let area = (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]);
-        let part_of = whole[..found]
-            .iter()
-            .any(|w| w.class == d.class && overlap(&w.bbox, &bbox) >= INSIDE * area);
-        if !part_of {
-            whole.push(Detection { bbox, ..d });
-        }
+        whole.push(Detection { bbox, ..d });
     }
     whole
+}
+
+/// The boxes of several looks at one image with the parts dropped: a box
+/// lying mostly inside a box at least as large, of the same class, is a
+/// part of a person found whole (the magnified torso; the upper body
+/// beside the whole figure), which non-maximum suppression keeps when
+/// their overlap is small against the larger box.
+pub fn drop_parts(mut boxes: Vec<Detection>) -> Vec<Detection> {
+    /// Of the smaller box's area.
+    const INSIDE: f32 = 0.7;
+    let area = |b: &[f32; 4]| (b[2] - b[0]) * (b[3] - b[1]);
+    // Largest first (stable: equal boxes keep their order).
+    boxes.sort_by(|a, b| area(&b.bbox).total_cmp(&area(&a.bbox)));
+    let mut kept: Vec<Detection> = Vec::with_capacity(boxes.len());
+    for d in boxes {
+        let part = kept
+            .iter()
+            .any(|k| k.class == d.class && overlap(&k.bbox, &d.bbox) >= INSIDE * area(&d.bbox));
+        if !part {
+            kept.push(d);
+        }
+    }
+    kept
 }
 
 /// The area two boxes share.
@@ -222,6 +236,19 @@ mod tests {
     }
 
     #[test]
+    fn a_part_inside_a_whole_figure_goes_even_where_suppression_keeps_it() {
+        let whole = person(0.5, [0.4, 0.2, 0.5, 0.8]);
+        // The upper body, scored higher: IoU 0.42 with the figure.
+        let upper = person(0.8, [0.4, 0.2, 0.5, 0.45]);
+        // Another person beside them, half overlapping: kept.
+        let beside = person(0.4, [0.47, 0.3, 0.57, 0.9]);
+        let boxes = vec![upper.clone(), whole.clone(), beside.clone()];
+        assert_eq!(non_max_suppression(boxes.clone(), 0.6, 100).len(), 3);
+        let got = non_max_suppression(drop_parts(boxes), 0.6, 100);
+        assert_eq!(got, vec![whole, beside]);
+    }
+
+    #[test]
     fn a_crop_edge_on_the_image_edge_does_not_cut() {
         // The crop's bottom is the image's: a box reaching it is kept;
         // one reaching its top (inside the image) is dropped.
@@ -254,7 +281,7 @@ mod tests {
             person(0.5, [0.1, 0.6, 0.2, 0.8]),
             person(0.45, [0.1, 0.62, 0.2, 0.8]),
         ];
-        let got = non_max_suppression(merge(whole, crop, window), 0.6, 100);
+        let got = non_max_suppression(drop_parts(merge(whole, crop, window)), 0.6, 100);
         let scores: Vec<f32> = got.iter().map(|d| d.score).collect();
         assert_eq!(scores, [0.6, 0.5, 0.4], "{got:?}");
         assert_eq!(got[1].bbox, [0.3, 0.55, 0.35, 0.65]);
