@@ -41,6 +41,10 @@ const PERSON_GAP: f32 = 0.6;
 /// person's radius (m) for clearance.
 const PERSON_WIDTH: f32 = 0.5;
 const PERSON_RADIUS: f32 = 0.3;
+/// A box within this fraction of the frame's top or bottom is taken as cut
+/// by it: a detector's box of a cut figure often stops short of the edge,
+/// and its height would put the person too far.
+const CUT: f32 = 0.03;
 
 /// How the guard treats space the drone has never seen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -226,7 +230,7 @@ impl<P: Policy> Guard<P> {
         let boxed = info.detection.as_ref().map(|d| {
             let (x0, x1) = pixel_span(d.bbox[0], d.bbox[2], w);
             let (y0, y1) = pixel_span(d.bbox[1], d.bbox[3], h);
-            let whole = y0 > 0 && y1 < h;
+            let whole = d.bbox[1] > CUT && d.bbox[3] < 1.0 - CUT;
             let tall = (d.bbox[3] - d.bbox[1]).max(1e-3) * h as f32;
             let before = whole.then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
             (
@@ -281,7 +285,7 @@ impl<P: Policy> Guard<P> {
         let d = info.detection.as_ref()?;
         let (w, h) = (obs.width as f32, obs.height as f32);
         let focal = (w / 2.0) / (self.airframe.fov_h / 2.0).tan();
-        let whole = d.bbox[1] > 0.0 && d.bbox[3] < 1.0;
+        let whole = d.bbox[1] > CUT && d.bbox[3] < 1.0 - CUT;
         let distance = if whole {
             focal * PERSON_HEIGHT / ((d.bbox[3] - d.bbox[1]) * h).max(1.0)
         } else {
