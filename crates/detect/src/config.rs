@@ -93,15 +93,16 @@ pub struct SsdliteConfig {
     pub zoom: f32,
     /// Where the magnified crop is centred, `[x, y]` as fractions of the
     /// image's width and height (moved in to stay inside it). Default
-    /// `[0.5, 0.6]`: a level camera above a person's waist sees most of
-    /// them below the image's centre.
+    /// `[0.5, 0.5]`; `[0.5, 0.6]` suits a level camera above a person's
+    /// waist, which sees most of them below the centre.
     pub zoom_centre: [f32; 2],
     /// Also run on the image shrunk `shrink` times, in the middle of a
     /// mid-grey canvas, and merge the boxes: a close person (taller than
     /// about half the frame) is found less often than one a third of its
-    /// height. Costs another pass. Default 1.5 (recall on 50 generated
-    /// worlds' flown frames 0.766 -> 0.837 with `zoom_centre`,
-    /// docs/detectors.md); 1 is off.
+    /// height. Costs another pass. Default 1 (off): 1.5 with `zoom_centre
+    /// = [0.5, 0.6]` raises the recall on 50 generated worlds' flown frames
+    /// from 0.766 to 0.837, but the shipped followers follow worse on its
+    /// boxes (docs/detectors.md, "A third look").
     pub shrink: f32,
     /// Graph cut; see [`GraphConfig`].
     pub graph: GraphConfig,
@@ -121,8 +122,8 @@ impl Default for SsdliteConfig {
             score_converter: ScoreConverter::Sigmoid,
             box_scale_factors: [10.0, 10.0, 5.0, 5.0],
             zoom: 2.0,
-            zoom_centre: [0.5, 0.6],
-            shrink: 1.5,
+            zoom_centre: [0.5, 0.5],
+            shrink: 1.0,
             graph: GraphConfig::default(),
             anchors: AnchorConfig::default(),
         }

@@ -109,8 +109,9 @@ impl SsdliteDetector {
             let (canvas, window) = crate::zoom::padded(image, self.shrink);
             let small = self.run(&canvas)?;
             found.extend(crate::zoom::unpad(small, window));
+            found = crate::zoom::drop_parts(found);
         }
-        Ok(self.post.suppress(crate::zoom::drop_parts(found)))
+        Ok(self.post.suppress(found))
     }
 
     /// One pass of the network and the post-processing over `image`.

@@ -4,9 +4,9 @@
 //! smallest anchors (0.2 of the input side), where SSDLite rarely finds
 //! them (docs/detectors.md, "The threshold, and the centre magnified"). The
 //! detector runs on the whole image, on [`crop`] and on [`padded`];
-//! [`merge`] and [`unpad`] map the boxes back, [`drop_parts`] drops those
-//! lying inside a larger one, and non-maximum suppression then keeps the
-//! best of overlapping ones.
+//! [`merge`] and [`unpad`] map the boxes back (with the shrunk look,
+//! [`drop_parts`] then drops those lying inside a larger one), and
+//! non-maximum suppression keeps the best of overlapping ones.
 
 use skyfollow_sim::Image;
 use skyfollow_task::detector::Detection;
@@ -85,15 +85,22 @@ pub fn unpad(boxes: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
         .collect()
 }
 
-/// The crop's boxes (normalised to the crop, its `window` in the image)
-/// mapped into the image: a box within `EDGE` of an edge the crop cuts
-/// through the image is dropped (it is cut there; the whole image's look
-/// sees that person). The caller drops parts ([`drop_parts`]) and
+/// Of a box's area: a box with this much of it inside another, at least
+/// as large, of the same class, is a part of the person that one boxes.
+const INSIDE: f32 = 0.7;
+
+/// The whole image's boxes and the crop's (normalised to the crop, its
+/// `window` in the image), as one list: a crop box within `EDGE` of an
+/// edge the crop cuts through the image is dropped (it is cut there; the
+/// whole image's look sees that person), and so is one lying mostly
+/// inside a box of the whole image (a part of a person found whole: the
+/// magnified torso); the others are mapped into the image. The caller
 /// suppresses overlaps.
 pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) -> Vec<Detection> {
     /// Of the crop's side.
     const EDGE: f32 = 0.02;
     let (sx, sy) = (window[2] - window[0], window[3] - window[1]);
+    let found = whole.len();
     // Which of the crop's edges (x0, y0, x1, y1) lie inside the image.
     let inner = [
         window[0] > 0.0,
@@ -118,19 +125,23 @@ pub fn merge(mut whole: Vec<Detection>, crop: Vec<Detection>, window: [f32; 4]) 
             window[0] + b[2] * sx,
             window[1] + b[3] * sy,
         ];
-        whole.push(Detection { bbox, ..d });
+        let area = (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]);
+        let part_of = whole[..found]
+            .iter()
+            .any(|w| w.class == d.class && overlap(&w.bbox, &bbox) >= INSIDE * area);
+        if !part_of {
+            whole.push(Detection { bbox, ..d });
+        }
     }
     whole
 }
 
-/// The boxes of several looks at one image with the parts dropped: a box
-/// lying mostly inside a box at least as large, of the same class, is a
-/// part of a person found whole (the magnified torso; the upper body
+/// The boxes of all looks at one image, with the shrunk look's, and the
+/// parts dropped: a box lying mostly inside a box at least as large, of
+/// the same class, is a part of a person found whole (the upper body
 /// beside the whole figure), which non-maximum suppression keeps when
 /// their overlap is small against the larger box.
 pub fn drop_parts(mut boxes: Vec<Detection>) -> Vec<Detection> {
-    /// Of the smaller box's area.
-    const INSIDE: f32 = 0.7;
     let area = |b: &[f32; 4]| (b[2] - b[0]) * (b[3] - b[1]);
     // Largest first (stable: equal boxes keep their order).
     boxes.sort_by(|a, b| area(&b.bbox).total_cmp(&area(&a.bbox)));
@@ -281,7 +292,7 @@ mod tests {
             person(0.5, [0.1, 0.6, 0.2, 0.8]),
             person(0.45, [0.1, 0.62, 0.2, 0.8]),
         ];
-        let got = non_max_suppression(drop_parts(merge(whole, crop, window)), 0.6, 100);
+        let got = non_max_suppression(merge(whole, crop, window), 0.6, 100);
         let scores: Vec<f32> = got.iter().map(|d| d.score).collect();
         assert_eq!(scores, [0.6, 0.5, 0.4], "{got:?}");
         assert_eq!(got[1].bbox, [0.3, 0.55, 0.35, 0.65]);
