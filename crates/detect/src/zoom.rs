@@ -177,15 +177,21 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_crop_is_the_centre_and_its_window_says_where() {
-        let (w, h) = (10, 8);
-        let image = Image {
+    /// A `w` x `h` RGB image whose bytes count up, so that a pixel's
+    /// bytes say where it came from.
+    fn ramp(w: usize, h: usize) -> Image<u8> {
+        Image {
             width: w,
             height: h,
             channels: 3,
             data: (0..w * h * 3).map(|i| i as u8).collect(),
-        };
+        }
+    }
+
+    #[test]
+    fn the_crop_is_the_centre_and_its_window_says_where() {
+        let (w, h) = (10, 8);
+        let image = ramp(w, h);
         let (crop, window) = crop(&image, 2.0, [0.5, 0.5]);
         assert_eq!((crop.width, crop.height, crop.channels), (5, 4, 3));
         assert_eq!(window, [0.2, 0.25, 0.7, 0.75]);
@@ -211,12 +217,7 @@ mod tests {
     #[test]
     fn the_padded_canvas_holds_the_image_in_its_middle_and_boxes_map_back() {
         let (w, h) = (4, 2);
-        let image = Image {
-            width: w,
-            height: h,
-            channels: 3,
-            data: (0..w * h * 3).map(|i| i as u8).collect(),
-        };
+        let image = ramp(w, h);
         let (canvas, window) = padded(&image, 2.0);
         assert_eq!((canvas.width, canvas.height), (8, 4));
         assert_eq!(window, [0.25, 0.25, 0.75, 0.75]);

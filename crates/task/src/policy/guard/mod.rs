@@ -46,6 +46,12 @@ const PERSON_RADIUS: f32 = 0.3;
 /// and its height would put the person too far.
 const CUT: f32 = 0.03;
 
+/// The whole figure is in the frame: its box clear of the top and bottom
+/// (by [`CUT`]), so that its height gives the person's distance.
+fn whole(bbox: &[f32; 4]) -> bool {
+    bbox[1] > CUT && bbox[3] < 1.0 - CUT
+}
+
 /// How the guard treats space the drone has never seen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -230,9 +236,8 @@ impl<P: Policy> Guard<P> {
         let boxed = info.detection.as_ref().map(|d| {
             let (x0, x1) = pixel_span(d.bbox[0], d.bbox[2], w);
             let (y0, y1) = pixel_span(d.bbox[1], d.bbox[3], h);
-            let whole = d.bbox[1] > CUT && d.bbox[3] < 1.0 - CUT;
             let tall = (d.bbox[3] - d.bbox[1]).max(1e-3) * h as f32;
-            let before = whole.then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
+            let before = whole(&d.bbox).then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
             (
                 x0.saturating_sub(1),
                 x1 + 1,
@@ -285,8 +290,7 @@ impl<P: Policy> Guard<P> {
         let d = info.detection.as_ref()?;
         let (w, h) = (obs.width as f32, obs.height as f32);
         let focal = (w / 2.0) / (self.airframe.fov_h / 2.0).tan();
-        let whole = d.bbox[1] > CUT && d.bbox[3] < 1.0 - CUT;
-        let distance = if whole {
+        let distance = if whole(&d.bbox) {
             focal * PERSON_HEIGHT / ((d.bbox[3] - d.bbox[1]) * h).max(1.0)
         } else {
             focal * PERSON_WIDTH / ((d.bbox[2] - d.bbox[0]) * w).max(1.0)
@@ -325,9 +329,9 @@ impl<P: Policy> Guard<P> {
         )
     }
 
-    /// The person to keep clear of at step `step`: placed from this
-    /// step's box, else remembered for `person_memory` seconds; with the
-    /// seconds since they were seen.
+    /// The person to keep clear of now: placed from this step's box, else
+    /// remembered for `person_memory` seconds; with the seconds since they
+    /// were seen.
     fn person(
         &mut self,
         obs: &Observation,
