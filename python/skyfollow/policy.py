@@ -197,6 +197,7 @@ class Policy:
             "sim.width": w,
             "task.actions": json.loads(self.metadata["actions"]),
             "task.observation.proprio": self.metadata.get("proprio") == "true",
+            "task.observation.scan": self.metadata.get("scan") == "true",
         }
 
     def sha256(self) -> str:

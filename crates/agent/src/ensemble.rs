@@ -25,8 +25,9 @@ pub const MEMBERS_KEY: &str = "members";
 /// The most members a file may hold (each is a whole network to run per step).
 pub const MAX_MEMBERS: usize = 32;
 /// The metadata keys every member must share and the file carries: the
-/// action table, and whether the frames carry the drone's own state.
-const SHARED_KEYS: [&str; 2] = ["actions", "proprio"];
+/// action table, and what the frames carry painted (the drone's own state,
+/// its remembered surroundings).
+const SHARED_KEYS: [&str; 3] = ["actions", "proprio", "scan"];
 
 /// How many networks a policy file's metadata says it holds: 1 for a
 /// policy file, `members` (2 to [`MAX_MEMBERS`]) for an ensemble; an error

@@ -64,6 +64,11 @@ pub struct SsdliteConfig {
     /// `$XDG_CACHE_HOME/skyfollow/models` or `~/.cache/skyfollow/models`),
     /// where `skyfollow models fetch ssdlite` puts it.
     pub model: Option<PathBuf>,
+    /// What runs the network: `"tract"` (default; the frozen graph, cargo
+    /// feature `ssdlite`) or `"onnxruntime"` (its ONNX conversion by
+    /// `scripts/ssdlite-onnx.sh`, feature `onnxruntime`, the library named
+    /// by `ORT_DYLIB_PATH`): [`crate::engine`].
+    pub engine: crate::engine::EngineKind,
     /// Lowest score reported. Default 0.3, not the Object Detection API's
     /// 0.5: on the simulator's frames it finds more of the person at no
     /// measured cost in false boxes (docs/detectors.md, "The threshold").
@@ -114,6 +119,7 @@ impl Default for SsdliteConfig {
     fn default() -> Self {
         Self {
             model: None,
+            engine: crate::engine::EngineKind::Tract,
             score_threshold: 0.3,
             iou_threshold: 0.6,
             max_detections: 100,

@@ -6,7 +6,9 @@
 //!   always built.
 //! - [`config`]: `[detector.ssdlite]`, every constant of that pipeline.
 //! - [`models`]: where model files live and `skyfollow models fetch`.
-//! - `ssdlite` (feature `ssdlite`): the network itself, run with tract.
+//! - `ssdlite` (feature `ssdlite` or `onnxruntime`): the detector; its
+//!   network run by an [`engine`] (tract with `ssdlite`, onnxruntime with
+//!   `onnxruntime`).
 //! - [`bench`]: per-frame latency of detectors (`skyfollow bench detect`);
 //!   [`quality`]: recall, precision and IoU against ground-truth boxes by
 //!   distance (`skyfollow bench detect --world W`).
@@ -18,11 +20,12 @@
 pub mod anchors;
 pub mod bench;
 pub mod config;
+pub mod engine;
 pub mod models;
 pub mod postprocess;
 pub mod preprocess;
 pub mod quality;
-#[cfg(feature = "ssdlite")]
+#[cfg(any(feature = "ssdlite", feature = "onnxruntime"))]
 pub mod ssdlite;
 pub mod testing;
 pub mod zoom;
@@ -31,11 +34,12 @@ use std::path::{Path, PathBuf};
 
 pub use config::SsdliteConfig;
 use skyfollow_task::detector::Detector;
-#[cfg(feature = "ssdlite")]
+#[cfg(any(feature = "ssdlite", feature = "onnxruntime"))]
 pub use ssdlite::SsdliteDetector;
 
-/// Whether this build has the `ssdlite` detector (the cargo feature).
-pub const SSDLITE_AVAILABLE: bool = cfg!(feature = "ssdlite");
+/// Whether this build has the `ssdlite` detector (with either engine's
+/// cargo feature).
+pub const SSDLITE_AVAILABLE: bool = cfg!(any(feature = "ssdlite", feature = "onnxruntime"));
 
 /// Why a detector could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -51,10 +55,18 @@ pub enum LoadError {
     Config(String),
     #[error("could not load the model {}: {message}", .path.display())]
     Graph { path: PathBuf, message: String },
+    #[error(
+        "no {}: the onnxruntime engine runs the model converted to ONNX; convert it once with \
+         scripts/ssdlite-onnx.sh (after `skyfollow models fetch ssdlite`), or name the file with \
+         [detector.ssdlite] model",
+        .0.display()
+    )]
+    NotConverted(PathBuf),
 }
 
 /// The `ssdlite` detector for `config`: the model file is `config.model`, or
-/// `ssdlite/frozen_inference_graph.pb` in the models directory
+/// `ssdlite/frozen_inference_graph.pb` (with `engine = "onnxruntime"`:
+/// `ssdlite/ssdlite.onnx`) in the models directory
 /// (`models_dir`, else `$SKYFOLLOW_MODELS`, else the per-user cache, see
 /// [`models::models_dir`]). Errors
 /// name the fix: the fetch command for a missing model, the cargo feature
@@ -67,16 +79,35 @@ pub fn load_ssdlite(
     if !SSDLITE_AVAILABLE {
         return Err(LoadError::FeatureDisabled);
     }
-    let path = models::require(&models::SSDLITE, config.model.as_deref(), models_dir)?;
+    let engine = config.engine;
+    if !engine.available() {
+        return Err(LoadError::Config(format!(
+            "engine = {:?} is not in this build; rebuild with `--features {}`, or choose an \
+             engine it has",
+            engine.feature_name(),
+            engine.feature()
+        )));
+    }
+    let path = match (engine, &config.model) {
+        (engine::EngineKind::Onnxruntime, None) => {
+            let p =
+                models::model_path(&models::SSDLITE, models_dir).with_file_name(engine.file_name());
+            if !p.is_file() {
+                return Err(LoadError::NotConverted(p));
+            }
+            p
+        }
+        _ => models::require(&models::SSDLITE, config.model.as_deref(), models_dir)?,
+    };
     load_from(&path, config)
 }
 
-#[cfg(feature = "ssdlite")]
+#[cfg(any(feature = "ssdlite", feature = "onnxruntime"))]
 fn load_from(path: &Path, config: &SsdliteConfig) -> Result<Box<dyn Detector + Send>, LoadError> {
     Ok(Box::new(SsdliteDetector::load(path, config)?))
 }
 
-#[cfg(not(feature = "ssdlite"))]
+#[cfg(not(any(feature = "ssdlite", feature = "onnxruntime")))]
 fn load_from(_path: &Path, _config: &SsdliteConfig) -> Result<Box<dyn Detector + Send>, LoadError> {
     Err(LoadError::FeatureDisabled)
 }

@@ -1,7 +1,8 @@
-//! The `ssdlite` detector: SSDLite-MobileNetV2 run with tract.
+//! The `ssdlite` detector: SSDLite-MobileNetV2, run with tract or
+//! onnxruntime ([`crate::engine`]).
 //!
-//! The frozen graph is cut to its tensor core ([`GraphConfig`]): tract is
-//! fed the preprocessed image at the graph's `Preprocessor/sub` node and
+//! The frozen graph is cut to its tensor core ([`GraphConfig`]): the engine
+//! is fed the preprocessed image at the graph's `Preprocessor/sub` node and
 //! returns the raw box encodings and class logits; resizing, anchors,
 //! decoding and NMS are this crate's Rust ([`crate::preprocess`],
 //! [`crate::postprocess`]), because the graph's own post-processor uses
@@ -10,20 +11,19 @@
 //! [`GraphConfig`]: crate::config::GraphConfig
 
 use std::path::Path;
-use std::sync::Arc;
 
 use skyfollow_sim::{Frame, Image, ImageType};
 use skyfollow_task::detector::{DetectError, Detection, Detector};
-use tract_tensorflow::prelude::*;
 
 use crate::config::SsdliteConfig;
+use crate::engine::Engine;
 use crate::postprocess::Postprocessor;
 use crate::preprocess::preprocess_into;
 use crate::LoadError;
 
 /// The SSDLite-MobileNetV2 person detector.
 pub struct SsdliteDetector {
-    plan: Arc<TypedRunnableModel>,
+    engine: Box<dyn Engine>,
     post: Postprocessor,
     width: usize,
     height: usize,
@@ -33,7 +33,7 @@ pub struct SsdliteDetector {
     zoom_centre: [f32; 2],
     /// [`SsdliteConfig::shrink`].
     shrink: f32,
-    /// Reused input buffer, so a frame allocates only tract's tensors.
+    /// Reused input buffer, so a frame allocates only the engine's tensors.
     input: Vec<f32>,
 }
 
@@ -45,30 +45,13 @@ impl SsdliteDetector {
         config.validate().map_err(LoadError::Config)?;
         let post = Postprocessor::new(config).map_err(|e| LoadError::Config(e.to_string()))?;
         let g = &config.graph;
-        let model_err = |e: TractError| LoadError::Graph {
-            path: path.to_path_buf(),
-            message: format!("{e:#}"),
-        };
-        let plan = tract_tensorflow::tensorflow()
-            .model_for_path(path)
-            .map_err(model_err)?
-            .with_input_names([g.input.as_str()])
-            .map_err(model_err)?
-            .with_input_fact(0, f32::fact([1, g.height, g.width, 3]).into())
-            .map_err(model_err)?
-            .with_outputs_by_name([g.box_encodings.as_str(), g.class_logits.as_str()])
-            .map_err(model_err)?
-            // Drops what no longer leads to the outputs (the image input and
-            // the TensorArray/loop preprocessing above the cut), which tract
-            // would otherwise try, and fail, to analyse.
-            .into_compact()
-            .map_err(model_err)?
-            .into_optimized()
-            .map_err(model_err)?
-            .into_runnable()
-            .map_err(model_err)?;
+        let engine =
+            crate::engine::load(config.engine, path, g).map_err(|message| LoadError::Graph {
+                path: path.to_path_buf(),
+                message,
+            })?;
         let mut detector = Self {
-            plan,
+            engine,
             post,
             width: g.width,
             height: g.height,
@@ -118,22 +101,7 @@ impl SsdliteDetector {
     fn run(&mut self, image: &Image<u8>) -> Result<Vec<Detection>, DetectError> {
         preprocess_into(image, self.width, self.height, &mut self.input)
             .map_err(DetectError::Other)?;
-        let input = Tensor::from_shape(&[1, self.height, self.width, 3], &self.input)
-            .map_err(|e| DetectError::Other(format!("ssdlite input: {e}")))?;
-        let outputs = self
-            .plan
-            .run(tvec!(input.into()))
-            .map_err(|e| DetectError::Other(format!("ssdlite: {e:#}")))?;
-        let view = |i: usize| -> Result<Vec<f32>, DetectError> {
-            let err = |e: TractError| DetectError::Other(format!("ssdlite output {i}: {e}"));
-            Ok(outputs[i]
-                .try_as_plain_ram()
-                .map_err(err)?
-                .as_slice::<f32>()
-                .map_err(err)?
-                .to_vec())
-        };
-        let (encodings, logits) = (view(0)?, view(1)?);
+        let (encodings, logits) = self.engine.infer(&self.input)?;
         self.post
             .run(&encodings, &logits)
             .map_err(|e| DetectError::Other(e.to_string()))

@@ -43,6 +43,30 @@ pub fn ssdlite_model() -> Option<PathBuf> {
     present(models::model_path(&models::SSDLITE, None))
 }
 
+/// The engine this build's model-backed tests run (tract when built, else
+/// onnxruntime), the model file it reads and the config that selects it;
+/// `None` (skipped, or a failure under [`REQUIRE_ENV`]) when the file, or
+/// for onnxruntime the library `ORT_DYLIB_PATH` names, is missing.
+pub fn ssdlite_setup() -> Option<(PathBuf, crate::SsdliteConfig)> {
+    use crate::engine::EngineKind;
+    let engine = if EngineKind::Tract.available() {
+        EngineKind::Tract
+    } else {
+        EngineKind::Onnxruntime
+    };
+    let pb = models::model_path(&models::SSDLITE, None);
+    let path = present(pb.with_file_name(engine.file_name()))?;
+    if engine == EngineKind::Onnxruntime {
+        let lib = std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from);
+        present(lib.unwrap_or_else(|| PathBuf::from("$ORT_DYLIB_PATH (unset)")))?;
+    }
+    let config = crate::SsdliteConfig {
+        engine,
+        ..Default::default()
+    };
+    Some((path, config))
+}
+
 /// A test photograph (`astronaut.png`, `coffee.png`).
 pub fn photo(name: &str) -> Option<PathBuf> {
     let dir = std::env::var_os(ASSETS_ENV)

@@ -2,19 +2,20 @@
 //! and `coffee.png`), with the real model. `scripts/fetch-test-assets.sh`
 //! puts them in place; without them these tests print why and pass, unless
 //! `SKYFOLLOW_REQUIRE_MODELS=1`, which makes a missing file a failure (CI).
-#![cfg(feature = "ssdlite")]
+//! With either engine: tract (`--features ssdlite`) or onnxruntime
+//! (`--features onnxruntime`, the model converted by scripts/ssdlite-onnx.sh).
+#![cfg(any(feature = "ssdlite", feature = "onnxruntime"))]
 
-use skyfollow_detect::testing::{photo, ssdlite_model};
-use skyfollow_detect::{SsdliteConfig, SsdliteDetector};
+use skyfollow_detect::testing::{photo, ssdlite_setup};
+use skyfollow_detect::SsdliteDetector;
 use skyfollow_sim::{Frame, ImageType};
 use skyfollow_task::detector::{iou, Detector};
 use skyfollow_viz::image_io::load_rgb;
 
 /// Both assets, or `None` (skipped).
 fn setup(name: &str) -> Option<(SsdliteDetector, Frame)> {
-    let (model, image) = (ssdlite_model()?, photo(name)?);
-    let detector =
-        SsdliteDetector::load(&model, &SsdliteConfig::default()).expect("the fetched model loads");
+    let ((model, config), image) = (ssdlite_setup()?, photo(name)?);
+    let detector = SsdliteDetector::load(&model, &config).expect("the fetched model loads");
     let frame = Frame {
         scene: Some(load_rgb(&image).unwrap()),
         ..Default::default()

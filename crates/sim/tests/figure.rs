@@ -268,9 +268,13 @@ fn dump_figures() {
     let Ok(dir) = std::env::var("FIGURE_DUMP") else {
         return;
     };
-    for (n, (dist, bearing)) in [(2.0f32, 0.0f32), (3.0, -1.57), (2.5, 3.14)]
-        .into_iter()
-        .enumerate()
+    for (n, (dist, bearing)) in [
+        (2.0f32, 0.0f32),
+        (3.0, -std::f32::consts::FRAC_PI_2),
+        (2.5, std::f32::consts::PI),
+    ]
+    .into_iter()
+    .enumerate()
     {
         for style in FigureStyle::ALL {
             let mut s = sim("simple", 300);

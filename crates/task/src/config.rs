@@ -156,6 +156,48 @@ pub struct ObservationConfig {
     /// Paint the drone's own velocity, yaw rate and height into each
     /// frame's top two rows (`observation::PROPRIO_RANGES`).
     pub proprio: bool,
+    /// Paint what the drone remembers round it into each frame's bottom
+    /// two rows (`observation::SCAN_ROWS`): a [`crate::seen::SeenMap`]
+    /// integrated from its own frames and odometry, read out as a ring of
+    /// distances, so that a follower knows what is behind it.
+    pub scan: bool,
+}
+
+impl ObservationConfig {
+    /// The painting switch `proprio` or `scan` by name (policy files record
+    /// them under these names); `None` for another name.
+    pub fn painted_mut(&mut self, name: &str) -> Option<&mut bool> {
+        match name {
+            "proprio" => Some(&mut self.proprio),
+            "scan" => Some(&mut self.scan),
+            _ => None,
+        }
+    }
+
+    /// Whether the painting `name` ([`Self::painted_mut`]) is on.
+    pub fn painted(&self, name: &str) -> Option<bool> {
+        match name {
+            "proprio" => Some(self.proprio),
+            "scan" => Some(self.scan),
+            _ => None,
+        }
+    }
+
+    /// The rows of a frame that hold depth (the others are painted by
+    /// `proprio` and `scan`).
+    pub fn depth_rows(&self) -> std::ops::Range<usize> {
+        let top = if self.proprio {
+            crate::observation::PROPRIO_ROWS
+        } else {
+            0
+        };
+        let bottom = if self.scan {
+            crate::observation::SCAN_ROWS
+        } else {
+            0
+        };
+        top.min(self.height)..self.height.saturating_sub(bottom).max(top.min(self.height))
+    }
 }
 
 impl Default for ObservationConfig {
@@ -166,6 +208,7 @@ impl Default for ObservationConfig {
             stack: 4,
             d_max: 20.0,
             proprio: false,
+            scan: false,
         }
     }
 }
@@ -256,6 +299,17 @@ impl TaskConfig {
             return Err(bad(
                 "task.observation.stack",
                 format!("{}: expected 1 to {MAX_STACK} frames", o.stack),
+            ));
+        }
+        let painted = o.height - o.depth_rows().len();
+        if painted > 0 && o.height < painted + 8 {
+            return Err(bad(
+                "task.observation.height",
+                format!(
+                    "{}: expected at least {} rows with proprio/scan painting {painted}",
+                    o.height,
+                    painted + 8
+                ),
             ));
         }
         if !finite_pos(o.d_max) {

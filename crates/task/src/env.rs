@@ -118,7 +118,7 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
             }
         }
         Ok(Self {
-            encoder: StateEncoder::new(cfg.observation.clone()),
+            encoder: StateEncoder::new(cfg.observation.clone()).with_fov_h(sim.camera().fov_h),
             sim,
             detector,
             commands,

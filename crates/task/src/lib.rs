@@ -18,6 +18,7 @@ pub mod eval;
 pub mod observation;
 pub mod policy;
 pub mod reward;
+pub mod seen;
 
 pub use config::{ActionSpec, ConfigError, ObservationConfig, RewardConfig, TaskConfig};
 pub use detector::{DetectError, Detection, Detector, GroundTruthConfig, GroundTruthDetector};

@@ -5,9 +5,13 @@
 //! detected box filled with 1.0. Frames are quantised to u8 (`v * 255`),
 //! which is what the replay buffer stores; `k` frames are stacked oldest
 //! first and the stack is refilled with the first frame at each reset.
+//! With `proprio` the top rows carry the drone's own state; with `scan` the
+//! bottom rows carry what it remembers round it.
 
 use crate::config::ObservationConfig;
 use crate::detector::Detection;
+use crate::seen::{FrameGeometry, Memory, SeenMap};
+use glam::Vec2;
 use skyfollow_sim::{Image, VehicleState};
 
 /// One observation: `stack` frames of `height x width` u8 values, oldest
@@ -53,17 +57,33 @@ pub struct StateEncoder {
     frames: Vec<Vec<u8>>,
     head: usize,
     resized: Vec<f32>,
+    /// `scan`'s map of what the drone has seen this episode.
+    scan: Option<Memory>,
 }
 
 impl StateEncoder {
+    /// An encoder for a camera of 90 degrees' horizontal field of view
+    /// ([`Self::with_fov_h`] for another).
     pub fn new(cfg: ObservationConfig) -> Self {
         let n = cfg.width * cfg.height;
+        let scan = cfg
+            .scan
+            .then(|| Memory::new(FrameGeometry::of(&cfg, std::f32::consts::FRAC_PI_2)));
         Self {
             frames: vec![vec![0; n]; cfg.stack],
             head: 0,
             resized: vec![0.0; n],
+            scan,
             cfg,
         }
+    }
+
+    /// The camera's horizontal field of view (radians), for `scan`'s rays.
+    pub fn with_fov_h(mut self, fov_h: f32) -> Self {
+        if let Some(s) = &mut self.scan {
+            s.geometry.fov_h = fov_h;
+        }
+        self
     }
 
     pub fn space(&self) -> ObservationSpace {
@@ -119,6 +139,12 @@ impl StateEncoder {
         if self.cfg.proprio {
             paint_proprio(vehicle, w, out);
         }
+        if let Some(s) = &mut self.scan {
+            let (eye, yaw) = (vehicle.pose.position, vehicle.pose.yaw);
+            let bbox = detection.map(|d| &d.bbox);
+            s.see(out, bbox, eye, yaw, SCAN_HALF_HEIGHT);
+            paint_scan(&s.map, eye, yaw, w, h, out);
+        }
     }
 
     /// Starts an episode: the stack becomes `stack` copies of this frame.
@@ -128,6 +154,9 @@ impl StateEncoder {
         detection: Option<&Detection>,
         vehicle: &VehicleState,
     ) -> Observation {
+        if let Some(s) = &mut self.scan {
+            s.map.reset(vehicle.pose.position.truncate());
+        }
         let mut first = std::mem::take(&mut self.frames[0]);
         self.encode_frame(depth, detection, vehicle, &mut first);
         for f in self.frames.iter_mut().skip(1) {
@@ -204,6 +233,35 @@ fn paint_proprio(v: &VehicleState, w: usize, out: &mut [u8]) {
     }
 }
 
+/// The rows `scan` paints, from the bottom.
+pub const SCAN_ROWS: usize = 2;
+/// The distance (m) of `scan`'s 255; farther reads as 255 too.
+pub const SCAN_RANGE: f32 = 4.0;
+/// Half the height band (m) round the drone's height `scan` looks through
+/// (the drone's radius).
+const SCAN_HALF_HEIGHT: f32 = 0.25;
+
+/// What the drone remembers round it, in the frame's bottom two rows: each
+/// column a horizontal bearing round the drone (the centre column ahead,
+/// the left and right edges behind, turning the way the image does), the
+/// row above the distance to the nearest surface seen there at the
+/// drone's height, the bottom row the distance to the nearest space never
+/// seen (or that surface), each `distance / SCAN_RANGE` as the depth is.
+fn paint_scan(map: &SeenMap, eye: glam::Vec3, yaw: f32, w: usize, h: usize, out: &mut [u8]) {
+    let rows = SCAN_ROWS.min(h);
+    for i in 0..w {
+        let bearing =
+            yaw - std::f32::consts::PI + std::f32::consts::TAU * (i as f32 + 0.5) / w as f32;
+        let (s, c) = bearing.sin_cos();
+        let (hit, unknown) = map.scan(eye, SCAN_HALF_HEIGHT, Vec2::new(c, s), 0.0, SCAN_RANGE);
+        let q = |d: f32| ((d / SCAN_RANGE).clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+        let values = [q(hit), q(unknown)];
+        for (r, v) in values.iter().rev().take(rows).enumerate() {
+            out[(h - 1 - r) * w + i] = *v;
+        }
+    }
+}
+
 /// Pixel columns (or rows) `[start, end)` a normalised span covers, at least
 /// one pixel for a non-empty box.
 pub(crate) fn pixel_span(lo: f32, hi: f32, n: usize) -> (usize, usize) {
@@ -276,6 +334,7 @@ mod tests {
             stack: k,
             d_max: 20.0,
             proprio: false,
+            scan: false,
         }
     }
 
@@ -324,6 +383,50 @@ mod tests {
         assert_eq!(o.data, vec![255, 255, 255]);
         let o = e.push(&at(0.0), None, &VehicleState::default());
         assert_eq!(o.data, vec![255, 255, 0]);
+    }
+
+    /// `scan` remembers a wall the camera saw once: ahead at 3 m in the
+    /// centre column, then behind (the edge columns) once the drone has
+    /// turned round and sees open space.
+    #[test]
+    fn scan_remembers_a_wall_behind() {
+        let (w, h) = (42, 42);
+        let mut c = cfg(w, h, 1);
+        c.scan = true;
+        let mut e = StateEncoder::new(c);
+        let focal = (w as f32 / 2.0) / (std::f32::consts::FRAC_PI_4).tan();
+        // A wall 3.03 m ahead: each pixel's ray length to the plane x = 3.03.
+        let wall = depth(w, h, |i, j| {
+            3.03 / skyfollow_sim::camera::raycast::Rays::body_dir(w, h, focal, i, j).x
+        });
+        let mut v = VehicleState::default();
+        v.pose.position.z = -1.5;
+        let o = e.reset(&wall, None, &v);
+        let metres = |o: &Observation, row: usize, col: usize| {
+            o.latest()[row * w + col] as f32 / 255.0 * SCAN_RANGE
+        };
+        let (hit_row, unknown_row) = (h - 2, h - 1);
+        assert!(
+            (metres(&o, hit_row, w / 2) - 3.0).abs() < 0.15,
+            "{}",
+            metres(&o, hit_row, w / 2)
+        );
+        // Behind: nothing seen, no surface.
+        assert_eq!(o.latest()[hit_row * w], 255);
+        assert!(metres(&o, unknown_row, 0) < 0.5);
+        // The depth rows above are the wall's.
+        assert!((o.latest()[(h / 2) * w + w / 2] as f32 / 255.0 * 20.0 - 3.03).abs() < 0.1);
+        v.pose.yaw = std::f32::consts::PI;
+        let open = depth(w, h, |_, _| f32::NAN);
+        let o = e.push(&open, None, &v);
+        for col in [0, w - 1] {
+            assert!(
+                (metres(&o, hit_row, col) - 3.0).abs() < 0.15,
+                "{col}: {}",
+                metres(&o, hit_row, col)
+            );
+        }
+        assert_eq!(o.latest()[hit_row * w + w / 2], 255);
     }
 
     #[test]

@@ -47,7 +47,7 @@ fn guarded(e: &Env, action: usize, cfg: GuardConfig) -> Guard<Always> {
         control_period: e.config().control_period,
         fov_h: e.sim().camera().fov_h,
         d_max: e.config().observation.d_max,
-        proprio: false,
+        depth_rows: 0..e.config().observation.height,
     };
     let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
     Guard::new(Always(action), cfg, commands, airframe)

@@ -27,6 +27,7 @@ fn env(world: World, steps: usize) -> Env {
 fn planner(e: &Env, cfg: PlannerConfig) -> PlannerPolicy {
     let commands = (0..e.action_count()).filter_map(|a| e.command(a)).collect();
     let cam = e.sim().camera();
+    let seen = skyfollow_task::seen::FrameGeometry::of(&e.config().observation, cam.fov_h);
     PlannerPolicy::new(
         cfg,
         commands,
@@ -34,6 +35,7 @@ fn planner(e: &Env, cfg: PlannerConfig) -> PlannerPolicy {
         cam.fov_h,
         (cam.width, cam.height),
     )
+    .with_seen(seen)
 }
 
 /// The materials every test world here uses (boxes are `block`).
@@ -83,24 +85,44 @@ fn fly_with(
     (stats, path, actions, blind)
 }
 
+/// The steps the planner flies blind in the dead end, where the person
+/// walks into the drone, with `cfg` (`what` names it); it must survive.
+fn blind_in_dead_end(cfg: PlannerConfig, what: &str) -> usize {
+    let (s, _, _, blind) = fly_with(cfg, DEAD_END, 1, 400);
+    assert_eq!(s.end, EpisodeEnd::Truncated, "{what}: {s:?}");
+    blind
+}
+
 /// `w_blind` keeps the planner's flight where its camera looks: in the
-/// dead end, where the person walks into the drone, it backs off blind
-/// less often than without it, and still survives.
+/// dead end it backs off blind less often than without it, and survives.
 #[test]
 fn w_blind_keeps_the_flight_in_view() {
-    let blind = |w_blind| {
-        let cfg = PlannerConfig {
-            w_blind,
-            ..PlannerConfig::default()
-        };
-        let (s, _, _, blind) = fly_with(cfg, DEAD_END, 1, 400);
-        assert_eq!(s.end, EpisodeEnd::Truncated, "w_blind {w_blind}: {s:?}");
-        blind
+    let free = blind_in_dead_end(PlannerConfig::default(), "w_blind 0");
+    let cfg = PlannerConfig {
+        w_blind: 2.0,
+        ..PlannerConfig::default()
     };
-    let (free, kept) = (blind(0.0), blind(2.0));
+    let kept = blind_in_dead_end(cfg, "w_blind 2");
     assert!(
         kept < free,
         "blind steps: {kept} with w_blind 2, {free} without"
+    );
+}
+
+/// `w_unseen` keeps the planner out of space its camera never showed: in
+/// the dead end it backs off blind (into the corridor it has not looked
+/// down since it turned) less often than without it, and survives.
+#[test]
+fn w_unseen_keeps_the_flight_in_seen_space() {
+    let free = blind_in_dead_end(PlannerConfig::default(), "w_unseen 0");
+    let cfg = PlannerConfig {
+        w_unseen: 4.0,
+        ..PlannerConfig::default()
+    };
+    let kept = blind_in_dead_end(cfg, "w_unseen 4");
+    assert!(
+        kept < free,
+        "blind steps: {kept} with w_unseen 4, {free} without"
     );
 }
 

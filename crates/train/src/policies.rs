@@ -182,15 +182,17 @@ pub fn policy_actions(spec: &str) -> anyhow::Result<Option<Vec<ActionSpec>>> {
     Ok(actions.flatten())
 }
 
-/// The policy-file metadata key saying its observations carry the drone's
-/// own state (`task.observation.proprio`); absent means they do not.
-pub const PROPRIO_KEY: &str = "proprio";
+/// The policy-file metadata keys saying its frames were painted with the
+/// drone's own state (`task.observation.proprio`) or its remembered
+/// surroundings (`task.observation.scan`); "true", or absent for not.
+pub const PAINTED_KEYS: [&str; 2] = ["proprio", "scan"];
 
 /// Whether a policy file (every file of an ensemble) was trained with the
-/// drone's state painted into its frames; `None` for named policies.
-pub fn policy_proprio(spec: &str) -> anyhow::Result<Option<bool>> {
-    agreed(spec, "task.observation.proprio", |path| {
-        let v = skyfollow_agent::Policy::file_metadata(path, PROPRIO_KEY)
+/// `task.observation.{key}` painting (`key` one of [`PAINTED_KEYS`]);
+/// `None` for named policies.
+pub fn policy_painted(spec: &str, key: &str) -> anyhow::Result<Option<bool>> {
+    agreed(spec, &format!("task.observation.{key}"), |path| {
+        let v = skyfollow_agent::Policy::file_metadata(path, key)
             .with_context(|| format!("cannot load policy {}", path.display()))?;
         Ok(v.as_deref() == Some("true"))
     })
@@ -235,7 +237,7 @@ pub fn airframe<S: Simulator, D: Detector>(cfg: &RunConfig, env: &FollowEnv<S, D
         control_period: cfg.task.control_period,
         fov_h: env.sim().camera().fov_h,
         d_max: cfg.task.observation.d_max,
-        proprio: cfg.task.observation.proprio,
+        depth_rows: cfg.task.observation.depth_rows(),
     }
 }
 
@@ -284,13 +286,16 @@ pub fn build_policy<S: Simulator, D: Detector>(
                 );
             }
             let camera = env.sim().camera();
-            Ok(Box::new(PlannerPolicy::new(
+            let seen = skyfollow_task::seen::FrameGeometry::of(&cfg.task.observation, camera.fov_h);
+            let planner = PlannerPolicy::new(
                 cfg.planner.clone(),
                 commands(),
                 cfg.task.control_period,
                 camera.fov_h,
                 (camera.width, camera.height),
-            )))
+            )
+            .with_seen(seen);
+            Ok(Box::new(planner))
         }
         spec => {
             let Some(files) = policy_files(spec) else {

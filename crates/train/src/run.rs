@@ -287,8 +287,10 @@ fn new_agent(cfg: &RunConfig, env: &Env) -> anyhow::Result<Agent> {
         crate::policies::ACTIONS_KEY,
         serde_json::to_string(&cfg.task.actions)?,
     );
-    if cfg.task.observation.proprio {
-        agent.set_policy_metadata(crate::policies::PROPRIO_KEY, "true".into());
+    for key in crate::policies::PAINTED_KEYS {
+        if cfg.task.observation.painted(key) == Some(true) {
+            agent.set_policy_metadata(key, "true".into());
+        }
     }
     if cfg.agent.mirror_probability > 0.0 {
         agent.set_action_mirror(mirror_twins(&cfg.task.actions)?)?;

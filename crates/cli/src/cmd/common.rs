@@ -128,17 +128,24 @@ impl TaskArgs {
                 cfg.validate()?;
             }
         }
-        if let Some(p) = skyfollow_train::policies::policy_proprio(policy)? {
-            if p != cfg.task.observation.proprio {
-                if self.names(&["task.observation.proprio"])? {
+        for key in skyfollow_train::policies::PAINTED_KEYS {
+            let Some(p) = skyfollow_train::policies::policy_painted(policy, key)? else {
+                continue;
+            };
+            let name = format!("task.observation.{key}");
+            let set = cfg.task.observation.painted(key).expect("a painted key");
+            if p != set {
+                if self.names(&[name.as_str()])? {
                     anyhow::bail!(
-                        "{policy} was trained with task.observation.proprio = {p}, the config \
-                         sets {}: leave it unset to use the file's",
-                        cfg.task.observation.proprio
+                        "{policy} was trained with {name} = {p}, the config sets {set}: leave \
+                         it unset to use the file's"
                     );
                 }
-                eprintln!("note: task.observation.proprio = {p} as {policy} was trained");
-                cfg.task.observation.proprio = p;
+                eprintln!("note: {name} = {p} as {policy} was trained");
+                *cfg.task
+                    .observation
+                    .painted_mut(key)
+                    .expect("a painted key") = p;
             }
         }
         let shape_keys = [

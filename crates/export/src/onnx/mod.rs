@@ -110,12 +110,23 @@ pub enum ExportError {
 /// the graph of the module docs with the file's weights, and the metadata.
 pub fn policy_to_onnx(bytes: &[u8], origin: &str) -> Result<ModelProto, ExportError> {
     let tensors = Policy::tensors_of(bytes, origin)?;
-    if tensors.metadata.get("proprio").map(String::as_str) == Some("true") {
-        return Err(ExportError::Format(format!(
-            "{origin}: trained with task.observation.proprio (the drone's state painted into \
-             its frames' top rows), which a runtime outside skyfollow would have to paint as \
-             crates/task's encoder does; not exported"
-        )));
+    for (key, what) in [
+        (
+            "proprio",
+            "the drone's state painted into its frames' top rows",
+        ),
+        (
+            "scan",
+            "the drone's remembered surroundings painted into its frames' bottom rows",
+        ),
+    ] {
+        if tensors.metadata.get(key).map(String::as_str) == Some("true") {
+            return Err(ExportError::Format(format!(
+                "{origin}: trained with task.observation.{key} ({what}), which a runtime \
+                 outside skyfollow would have to paint as crates/task's encoder does; not \
+                 exported"
+            )));
+        }
     }
     let actions = action_table(&tensors, origin)?;
     let shape = tensors.shape;

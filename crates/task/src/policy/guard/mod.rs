@@ -19,38 +19,22 @@
 //! prevention limits velocity setpoints by its range sensors (PX4's
 //! `CP_DIST`, with `CP_GO_NO_DATA` the choice `unknown` makes).
 
-mod map;
-
-pub use map::SeenMap;
-
 use super::{hover, Policy};
 use crate::config::{check_all, ConfigError};
 use crate::env::StepInfo;
-use crate::observation::{pixel_span, Observation};
+use crate::observation::Observation;
+pub use crate::seen::SeenMap;
+use crate::seen::{whole, FrameGeometry, FrameRays, PERSON_HEIGHT};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
-use skyfollow_sim::camera::raycast::Rays;
 use skyfollow_sim::drone::{wrap_angle, Drone, FlightModel};
 use skyfollow_sim::VelocityCommand;
+use std::ops::Range;
 
-/// The person's height (m) for their distance from the box, and how far
-/// (m) before that distance the box's rays stop carving.
-const PERSON_HEIGHT: f32 = 1.75;
-const PERSON_GAP: f32 = 0.6;
 /// Shoulder width (m) for the distance of a box cut by the frame, and the
 /// person's radius (m) for clearance.
 const PERSON_WIDTH: f32 = 0.5;
 const PERSON_RADIUS: f32 = 0.3;
-/// A box within this fraction of the frame's top or bottom is taken as cut
-/// by it: a detector's box of a cut figure often stops short of the edge,
-/// and its height would put the person too far.
-const CUT: f32 = 0.03;
-
-/// The whole figure is in the frame: its box clear of the top and bottom
-/// (by [`CUT`]), so that its height gives the person's distance.
-fn whole(bbox: &[f32; 4]) -> bool {
-    bbox[1] > CUT && bbox[3] < 1.0 - CUT
-}
 
 /// How the guard treats space the drone has never seen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -156,7 +140,7 @@ impl GuardConfig {
 }
 
 /// What the guard needs to know of the drone and its camera.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Airframe {
     pub flight: FlightModel,
     /// Collision radius, metres.
@@ -167,9 +151,9 @@ pub struct Airframe {
     pub fov_h: f32,
     /// Depth (m) of a frame's 1.0 (`task.observation.d_max`).
     pub d_max: f32,
-    /// The frames' top rows hold the drone's state, not depth
-    /// (`task.observation.proprio`).
-    pub proprio: bool,
+    /// The frames' rows that hold depth (`proprio` and `scan` paint the
+    /// others: `ObservationConfig::depth_rows`).
+    pub depth_rows: Range<usize>,
 }
 
 /// A policy behind the guard.
@@ -186,10 +170,8 @@ pub struct Guard<P> {
     /// The step the person was last placed from a box, and where.
     seen: Option<(usize, Vec2)>,
     overrides: u64,
-    /// The frame's rays (scratch).
-    rays: Vec<(Vec3, f32, bool)>,
-    /// Each pixel's ray in the body frame (row-major).
-    body: Vec<Vec3>,
+    /// The frames' rays (scratch).
+    rays: FrameRays,
 }
 
 impl<P: Policy> Guard<P> {
@@ -209,8 +191,7 @@ impl<P: Policy> Guard<P> {
             last: None,
             seen: None,
             overrides: 0,
-            rays: Vec::new(),
-            body: Vec::new(),
+            rays: FrameRays::default(),
         }
     }
 
@@ -225,62 +206,20 @@ impl<P: Policy> Guard<P> {
     }
 
     /// Integrates the newest frame, seen from the camera at `eye`, heading
-    /// `yaw`; the (widened) box is left out: the person moves.
+    /// `yaw`; the person's box left out.
     fn integrate(&mut self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) {
-        let (w, h) = (obs.width, obs.height);
-        let focal = (w as f32 / 2.0) / (self.airframe.fov_h / 2.0).tan();
-        // The box hides the person's depth (it is painted white). Where
-        // the whole figure is in the frame, its height gives their distance,
-        // and the rays through it carve the space in front of them (where
-        // they stood unseen by the detector); otherwise they are skipped.
-        let boxed = info.detection.as_ref().map(|d| {
-            let (x0, x1) = pixel_span(d.bbox[0], d.bbox[2], w);
-            let (y0, y1) = pixel_span(d.bbox[1], d.bbox[3], h);
-            let tall = (d.bbox[3] - d.bbox[1]).max(1e-3) * h as f32;
-            let before = whole(&d.bbox).then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
-            (
-                x0.saturating_sub(1),
-                x1 + 1,
-                y0.saturating_sub(1),
-                y1 + 1,
-                before,
-            )
-        });
-        let (s, c) = yaw.sin_cos();
-        let frame = obs.latest();
-        if self.body.len() != w * h {
-            // The camera's own pinhole rays, body frame, once per frame size.
-            self.body = (0..h)
-                .flat_map(|j| (0..w).map(move |i| Rays::body_dir(w, h, focal, i, j)))
-                .collect();
-        }
-        let mut rays = std::mem::take(&mut self.rays);
-        rays.clear();
-        let first_row = if self.airframe.proprio {
-            crate::observation::PROPRIO_ROWS
-        } else {
-            0
+        let geometry = FrameGeometry {
+            width: obs.width,
+            height: obs.height,
+            fov_h: self.airframe.fov_h,
+            d_max: self.airframe.d_max,
+            rows: self.airframe.depth_rows.clone(),
+            range: self.cfg.range,
+            carve_stride: self.cfg.carve_stride,
         };
-        for j in first_row..h {
-            for i in 0..w {
-                let b = self.body[j * w + i];
-                let dir = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
-                if let Some((x0, x1, y0, y1, before)) = boxed {
-                    if (x0..x1).contains(&i) && (y0..y1).contains(&j) {
-                        if let Some(t) = before.filter(|&t| t > 0.0) {
-                            rays.push((dir, (t / b.x).min(self.cfg.range), false));
-                        }
-                        continue;
-                    }
-                }
-                let value = frame[j * w + i];
-                let depth = value as f32 / 255.0 * self.airframe.d_max;
-                let hit = value < 255 && depth <= self.cfg.range;
-                rays.push((dir, depth.min(self.cfg.range), hit));
-            }
-        }
-        self.map.insert_frame(eye, &rays, self.cfg.carve_stride);
-        self.rays = rays;
+        let bbox = info.detection.as_ref().map(|d| &d.bbox);
+        self.rays
+            .integrate(&mut self.map, &geometry, obs.latest(), bbox, eye, yaw);
     }
 
     /// Where the person stands (world xy), from the box seen from `eye` at

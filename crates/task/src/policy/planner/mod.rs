@@ -30,7 +30,10 @@
 //! - a change of command (`w_smooth`);
 //! - flying where the camera does not look (`w_blind`: the horizontal
 //!   speed outside the field of view), which a student with one forward
-//!   camera cannot see to imitate.
+//!   camera cannot see to imitate; or, finer, flying into space the
+//!   drone's own frames never showed (`w_unseen`: a [`SeenMap`] integrated
+//!   from the observation, as the guard's and `task.observation.scan`'s),
+//!   which a student with the scan rows can tell.
 //!
 //! The person's future is a constant-velocity prediction (stopped at the
 //! first wall it would walk into). Each action's cost is the best of its
@@ -44,6 +47,7 @@ use super::{hover, Policy};
 use crate::config::{check_all, ConfigError};
 use crate::env::StepInfo;
 use crate::observation::Observation;
+use crate::seen::{FrameGeometry, Memory, SeenMap};
 use field::Field;
 use glam::{Vec2, Vec3};
 use scene::{line_of_sight, Grid, Scene, Solid};
@@ -128,6 +132,10 @@ pub struct PlannerConfig {
     /// back into space its student cannot see; the distillation recipe
     /// (`configs/planner.toml`) sets it.
     pub w_blind: f32,
+    /// Per step with the drone's body in space its own depth frames have
+    /// never shown as free (the student's view, not the world's truth);
+    /// `0` (default) keeps no such map.
+    pub w_unseen: f32,
     /// Floor-plan cell size for the walked distance, metres.
     pub grid_resolution: f32,
 }
@@ -163,6 +171,7 @@ impl Default for PlannerConfig {
             turn_back_horizon: 1.0,
             w_smooth: 0.05,
             w_blind: 0.0,
+            w_unseen: 0.0,
             grid_resolution: 0.25,
         }
     }
@@ -175,7 +184,7 @@ impl PlannerConfig {
         let at_least_0 = skyfollow_sim::keyed!(self: standoff, tolerance, margin, soft_clearance,
             min_height, max_height, collision_cost, w_view, w_bearing, w_occlusion, w_distance,
             w_front, w_clearance, w_height, w_goal, w_personal, personal_space, w_turn_back,
-            turn_back_speed, turn_back_horizon, w_smooth, w_blind);
+            turn_back_speed, turn_back_horizon, w_smooth, w_blind, w_unseen);
         let ok = |v: f32| v.is_finite() && v >= 0.0;
         check_all("planner", &at_least_0, ok, "a finite number >= 0")?;
         let positive = skyfollow_sim::keyed!(self: grid_resolution, discount);
@@ -229,6 +238,14 @@ pub struct PlannerPolicy {
     prefixes: Vec<Prefix>,
     costs: Vec<f32>,
     last: Option<usize>,
+    /// What the drone has seen this episode (with `w_unseen`).
+    seen: Option<Seen>,
+}
+
+/// The planner's copy of the drone's own map ([`PlannerPolicy::with_seen`]).
+struct Seen {
+    memory: Memory,
+    fresh: bool,
 }
 
 impl PlannerPolicy {
@@ -257,7 +274,36 @@ impl PlannerPolicy {
             sources: Vec::new(),
             prefixes: Vec::new(),
             last: None,
+            seen: None,
         }
+    }
+
+    /// Keeps the map of what the drone has seen, integrated from each
+    /// observation's newest frame laid out as `geometry` says, for
+    /// `w_unseen` (with `w_unseen = 0` no map is kept).
+    pub fn with_seen(mut self, geometry: FrameGeometry) -> Self {
+        if self.cfg.w_unseen > 0.0 {
+            self.seen = Some(Seen {
+                memory: Memory::new(geometry),
+                fresh: true,
+            });
+        }
+        self
+    }
+
+    /// Integrates the observation's newest frame (odometry pose) into the
+    /// map of what the drone has seen.
+    fn see(&mut self, obs: &Observation, info: &StepInfo, radius: f32) {
+        let Some(s) = &mut self.seen else { return };
+        let (eye, yaw) = (info.drone.position, info.drone.yaw);
+        let m = &mut s.memory;
+        if std::mem::take(&mut s.fresh) {
+            m.map.reset(eye.truncate());
+        }
+        m.geometry.width = obs.width;
+        m.geometry.height = obs.height;
+        let bbox = info.detection.as_ref().map(|d| &d.bbox);
+        m.see(obs.latest(), bbox, eye, yaw, radius);
     }
 
     /// Each action's cost at the last [`Policy::act`] (the best plan that
@@ -338,6 +384,7 @@ impl PlannerPolicy {
             dt: self.control_period,
             half_fov_h: self.half_fov_h,
             half_fov_v: self.half_fov_v,
+            seen: self.seen.as_ref().map(|s| &s.memory.map),
         };
         let last = self.last.map(|a| self.commands[a]);
         let h = cfg.horizon_steps;
@@ -508,6 +555,8 @@ struct Context<'a> {
     dt: f32,
     half_fov_h: f32,
     half_fov_v: f32,
+    /// What the drone has seen (with `w_unseen`).
+    seen: Option<&'a SeenMap>,
 }
 
 /// The person's body for clearance: a vertical capsule over the feet.
@@ -635,6 +684,11 @@ impl Context<'_> {
                 j += cfg.w_blind * speed * off / (std::f32::consts::PI - self.half_fov_h);
             }
         }
+        if let Some(m) = self.seen {
+            if !m.seen_free(p) {
+                j += cfg.w_unseen;
+            }
+        }
         j
     }
 
@@ -680,13 +734,17 @@ impl Policy for PlannerPolicy {
     }
     fn reset(&mut self, _seed: u64) {
         self.last = None;
+        if let Some(s) = &mut self.seen {
+            s.fresh = true;
+        }
     }
     /// Reads `info.truth` (privileged). Without it (a backend that knows no
     /// truth: the planner is refused there when built) it hovers.
-    fn act(&mut self, _obs: &Observation, info: &StepInfo) -> usize {
+    fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
         let Some(truth) = info.truth.clone() else {
             return hover(&self.commands);
         };
+        self.see(obs, info, truth.drone_radius);
         self.plan(info, &truth);
         let a = self
             .costs

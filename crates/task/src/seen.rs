@@ -1,6 +1,8 @@
 //! What the drone has seen: a local voxel map integrated from its own depth
 //! images and its odometry, the memory of the space a forward camera no
-//! longer sees (behind and beside the drone).
+//! longer sees (behind and beside the drone). The guard flies its actions
+//! through it; the state encoder's `scan` reads it out as a ring of
+//! distances round the drone.
 //!
 //! A square window of `side` metres round the episode's first position, in
 //! cells of `resolution` metres, each holding two masks over
@@ -11,7 +13,25 @@
 //! undetected is cleared when seen through), and a cell outside the window
 //! is unknown.
 
+use crate::observation::pixel_span;
 use glam::{Vec2, Vec3};
+use skyfollow_sim::camera::raycast::Rays;
+use std::ops::Range;
+
+/// The person's height (m) for their distance from the box, and how far
+/// (m) before that distance the box's rays stop carving.
+pub(crate) const PERSON_HEIGHT: f32 = 1.75;
+const PERSON_GAP: f32 = 0.6;
+/// A box within this fraction of the frame's top or bottom is taken as cut
+/// by it: a detector's box of a cut figure often stops short of the edge,
+/// and its height would put the person too far.
+const CUT: f32 = 0.03;
+
+/// The whole figure is in the frame: its box clear of the top and bottom
+/// (by [`CUT`]), so that its height gives the person's distance.
+pub(crate) fn whole(bbox: &[f32; 4]) -> bool {
+    bbox[1] > CUT && bbox[3] < 1.0 - CUT
+}
 
 /// Height of one slice, metres (a ceiling's return marks its slice: the
 /// drone may fly within `SLICE` of where it could).
@@ -47,6 +67,14 @@ fn slices(low: f32, high: f32) -> u32 {
     }
     let bits = (1u64 << (b + 1)) - (1u64 << a);
     bits as u32
+}
+
+impl Default for SeenMap {
+    /// The guard's default window and cells (`GuardConfig`).
+    fn default() -> Self {
+        let g = crate::policy::GuardConfig::default();
+        Self::new(g.resolution, g.side)
+    }
 }
 
 impl SeenMap {
@@ -183,6 +211,46 @@ impl SeenMap {
         }
     }
 
+    /// Walks from `p` (NED) along the horizontal direction `dir` (unit)
+    /// through the slices of `[h - half, h + half]` round the drone's
+    /// height, from `start` out to `range` metres, in steps of half a cell:
+    /// the distance to the first hit, and to the first cell never seen free
+    /// there (or outside the window); `range` for none.
+    pub fn scan(&self, p: Vec3, half: f32, dir: Vec2, start: f32, range: f32) -> (f32, f32) {
+        let h = -p.z;
+        let bits = slices(h - half, h + half);
+        let (mut hit, mut unknown) = (range, range);
+        let step = self.resolution * 0.5;
+        let mut t = start;
+        while t < range && hit == range {
+            match self.cell(p.truncate() + dir * t) {
+                None => {
+                    unknown = unknown.min(t);
+                    break;
+                }
+                Some(c) => {
+                    let v = self.cells[c];
+                    if v.hit & bits != 0 {
+                        hit = t;
+                    }
+                    if v.free & bits != bits {
+                        unknown = unknown.min(t);
+                    }
+                }
+            }
+            t += step;
+        }
+        (hit, unknown.min(hit))
+    }
+
+    /// Whether the point `p` (NED) lies in space a ray has passed through
+    /// (its cell, in the slice of its height).
+    pub fn seen_free(&self, p: Vec3) -> bool {
+        let bits = slices(-p.z, -p.z);
+        self.cell(p.truncate())
+            .is_some_and(|c| self.cells[c].free & bits == bits)
+    }
+
     /// Whether a ball of `radius` round `p` (NED) may be flown: no hit
     /// within it, and, when `need_seen`, every cell of it seen free.
     pub fn passable(&self, p: Vec3, radius: f32, need_seen: bool) -> bool {
@@ -195,6 +263,146 @@ impl SeenMap {
                 v.hit & bits == 0 && (!need_seen || v.free & bits == bits)
             }
         })
+    }
+}
+
+/// How an encoded frame's pixels map to rays: the camera's field of view,
+/// the depth of a pixel's 255, and which rows hold depth.
+#[derive(Clone, Debug)]
+pub struct FrameGeometry {
+    pub width: usize,
+    pub height: usize,
+    /// Horizontal field of view, radians.
+    pub fov_h: f32,
+    /// Depth (m) of a pixel's 255 (`task.observation.d_max`).
+    pub d_max: f32,
+    /// The rows that hold depth (the others hold painted state).
+    pub rows: Range<usize>,
+    /// Depth (m) integrated; farther returns mark space free up to here.
+    pub range: f32,
+    /// Every this many rays carve the space they passed.
+    pub carve_stride: usize,
+}
+
+impl FrameGeometry {
+    /// The frames of `o` from a camera of horizontal field of view `fov_h`,
+    /// integrated as the guard's defaults say: the map that
+    /// `task.observation.scan` paints and `planner.w_unseen` reads.
+    pub fn of(o: &crate::config::ObservationConfig, fov_h: f32) -> Self {
+        let g = crate::policy::GuardConfig::default();
+        Self {
+            width: o.width,
+            height: o.height,
+            fov_h,
+            d_max: o.d_max,
+            rows: o.depth_rows(),
+            range: g.range,
+            carve_stride: g.carve_stride,
+        }
+    }
+
+    /// Focal length, pixels.
+    pub fn focal(&self) -> f32 {
+        (self.width as f32 / 2.0) / (self.fov_h / 2.0).tan()
+    }
+}
+
+/// A map of what the drone has seen, filled from its encoded frames: what
+/// the encoder's `scan` and the planner's `w_unseen` keep (the map with
+/// the guard's default settings).
+pub struct Memory {
+    pub map: SeenMap,
+    pub geometry: FrameGeometry,
+    rays: FrameRays,
+}
+
+impl Memory {
+    pub fn new(geometry: FrameGeometry) -> Self {
+        Self {
+            map: SeenMap::default(),
+            geometry,
+            rays: FrameRays::default(),
+        }
+    }
+
+    /// Marks the drone's own ball (`radius` round `eye`) free, then
+    /// integrates `frame` seen from `eye` at heading `yaw`, the person's box
+    /// `bbox` left out.
+    pub fn see(&mut self, frame: &[u8], bbox: Option<&[f32; 4]>, eye: Vec3, yaw: f32, radius: f32) {
+        self.map.clear_ball(eye, radius);
+        self.rays
+            .integrate(&mut self.map, &self.geometry, frame, bbox, eye, yaw);
+    }
+}
+
+/// Turns encoded frames into rays and integrates them (its buffers kept
+/// between frames).
+#[derive(Default)]
+pub struct FrameRays {
+    /// Each pixel's ray in the body frame (row-major).
+    body: Vec<Vec3>,
+    rays: Vec<(Vec3, f32, bool)>,
+}
+
+impl FrameRays {
+    /// Integrates `frame` (u8 depth, `geometry`'s layout) seen from the
+    /// camera at `eye`, heading `yaw`, into `map`. The (widened) box
+    /// `bbox` is left out: the person moves. Where the whole figure is in
+    /// the frame, its height gives their distance, and the rays through
+    /// it carve the space in front of them (where they stood unseen by
+    /// the detector).
+    pub fn integrate(
+        &mut self,
+        map: &mut SeenMap,
+        g: &FrameGeometry,
+        frame: &[u8],
+        bbox: Option<&[f32; 4]>,
+        eye: Vec3,
+        yaw: f32,
+    ) {
+        let (w, h) = (g.width, g.height);
+        let focal = g.focal();
+        let boxed = bbox.map(|b| {
+            let (x0, x1) = pixel_span(b[0], b[2], w);
+            let (y0, y1) = pixel_span(b[1], b[3], h);
+            let tall = (b[3] - b[1]).max(1e-3) * h as f32;
+            let before = whole(b).then(|| focal * PERSON_HEIGHT / tall - PERSON_GAP);
+            (
+                x0.saturating_sub(1),
+                x1 + 1,
+                y0.saturating_sub(1),
+                y1 + 1,
+                before,
+            )
+        });
+        let (s, c) = yaw.sin_cos();
+        if self.body.len() != w * h {
+            // The camera's own pinhole rays, body frame, once per frame size.
+            self.body = (0..h)
+                .flat_map(|j| (0..w).map(move |i| Rays::body_dir(w, h, focal, i, j)))
+                .collect();
+        }
+        let rays = &mut self.rays;
+        rays.clear();
+        for j in g.rows.clone() {
+            for i in 0..w {
+                let b = self.body[j * w + i];
+                let dir = Vec3::new(c * b.x - s * b.y, s * b.x + c * b.y, b.z);
+                if let Some((x0, x1, y0, y1, before)) = boxed {
+                    if (x0..x1).contains(&i) && (y0..y1).contains(&j) {
+                        if let Some(t) = before.filter(|&t| t > 0.0) {
+                            rays.push((dir, (t / b.x).min(g.range), false));
+                        }
+                        continue;
+                    }
+                }
+                let value = frame[j * w + i];
+                let depth = value as f32 / 255.0 * g.d_max;
+                let hit = value < 255 && depth <= g.range;
+                rays.push((dir, depth.min(g.range), hit));
+            }
+        }
+        map.insert_frame(eye, rays, g.carve_stride);
     }
 }
 
