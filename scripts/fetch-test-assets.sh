@@ -7,6 +7,8 @@
 #   $SKYFOLLOW_TEST_ASSETS (default test-assets)/{astronaut,coffee}.png
 #       from scikit-image's wheel (skimage/data/), SHA-256 checked here.
 # Then: SKYFOLLOW_REQUIRE_MODELS=1 cargo test --workspace --features ssdlite
+# (or scripts/test-ssdlite.sh, the same tests on onnxruntime, without tract).
+# FEATURES (default ssdlite) is the build that fetches the model.
 # Safe to rerun: files already in place are checked, not downloaded again.
 set -euo pipefail
 
@@ -16,7 +18,7 @@ PYTHON=${PYTHON:-python3}
 SKIMAGE=scikit-image==0.26.0
 
 # Built with the feature so that the test build afterwards reuses it.
-(cd "$ROOT" && cargo run --quiet -p skyfollow --features ssdlite -- models fetch ssdlite)
+(cd "$ROOT" && cargo run --quiet -p skyfollow --features "${FEATURES:-ssdlite}" -- models fetch ssdlite)
 
 mkdir -p "$ASSETS"
 "$PYTHON" - "$ASSETS" "$SKIMAGE" <<'PY'

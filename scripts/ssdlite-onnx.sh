@@ -2,9 +2,9 @@
 # Converts the SSDLite detector's frozen TensorFlow graph to ONNX, cut where
 # skyfollow's tract engine cuts it (`[detector.ssdlite.graph]`: the input at
 # Preprocessor/sub, the outputs concat and concat_1), and checks the
-# conversion against TensorFlow with onnxruntime (issue 27's second engine,
-# measured; not yet wired into `--detector ssdlite`: docs/detectors.md,
-# "A second engine: onnxruntime").
+# conversion against TensorFlow with onnxruntime: the model of
+# `[detector.ssdlite] engine = "onnxruntime"` (docs/detectors.md, "A second
+# engine: onnxruntime").
 #   $SKYFOLLOW_MODELS (default ~/.cache/skyfollow/models)/ssdlite/
 #       frozen_inference_graph.pb  (skyfollow models fetch ssdlite) ->
 #       ssdlite.onnx beside it;

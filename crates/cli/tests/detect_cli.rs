@@ -40,13 +40,20 @@ fn detectors_that_need_the_simulator_or_do_not_exist_are_clear_errors() {
     assert_refused(&o, &["segmentation", "--detector ssdlite"]);
     let o = skyfollow(&["detect", "--detector", "yolo", "a.png"], dir.path());
     assert_refused(&o, &["unknown detector \"yolo\""]);
+    let o = skyfollow(&["detect", "--engine", "onnx", "a.png"], dir.path());
+    assert_refused(
+        &o,
+        &["unknown engine \"onnx\": expected tract or onnxruntime"],
+    );
 }
 
 #[test]
 fn ssdlite_without_its_model_or_feature_says_what_to_do() {
     let dir = tempfile::tempdir().unwrap();
     let o = skyfollow(&["detect", "a.png"], dir.path());
-    let want = if cfg!(feature = "ssdlite") {
+    // (`detect` runs the engine the build has; onnxruntime's model comes
+    // from the same fetch, converted.)
+    let want = if cfg!(any(feature = "ssdlite", feature = "onnxruntime")) {
         "skyfollow models fetch ssdlite"
     } else {
         "--features ssdlite"
@@ -127,7 +134,15 @@ fn bench_detect_prints_one_json_object() {
         gt["detections"], 1,
         "the person is in view after takeoff: {v}"
     );
-    if cfg!(feature = "ssdlite") && skyfollow_detect::testing::ssdlite_model().is_some() {
+    // (`bench detect` without --world runs the engine `detect` does.)
+    let engine = skyfollow_detect::engine::EngineKind::built();
+    let runnable = engine.available()
+        && skyfollow_detect::models::model_path(&skyfollow_detect::models::SSDLITE, None)
+            .with_file_name(engine.file_name())
+            .is_file()
+        && (engine == skyfollow_detect::engine::EngineKind::Tract
+            || std::env::var_os("ORT_DYLIB_PATH").is_some());
+    if runnable {
         let ssd = find(ran, "ssdlite").expect("ssdlite timed");
         assert_eq!(ssd["frames"], 2);
         assert!(ssd["mean_ms"].as_f64().unwrap() > 0.0);
@@ -136,12 +151,14 @@ fn bench_detect_prints_one_json_object() {
     }
 }
 
-#[cfg(feature = "ssdlite")]
+/// With either engine: tract when built, else onnxruntime
+/// (`scripts/test-ssdlite.sh` runs it so, without tract's long build).
+#[cfg(any(feature = "ssdlite", feature = "onnxruntime"))]
 #[test]
 fn detect_writes_json_and_annotated_pictures() {
-    use skyfollow_detect::testing::{photo, ssdlite_model};
-    let (Some(model), Some(astronaut), Some(coffee)) =
-        (ssdlite_model(), photo("astronaut.png"), photo("coffee.png"))
+    use skyfollow_detect::testing::{photo, ssdlite_setup};
+    let (Some((model, config)), Some(astronaut), Some(coffee)) =
+        (ssdlite_setup(), photo("astronaut.png"), photo("coffee.png"))
     else {
         return;
     };
@@ -154,6 +171,8 @@ fn detect_writes_json_and_annotated_pictures() {
             "ssdlite",
             "--model",
             model.to_str().unwrap(),
+            "--engine",
+            config.engine.config_name(),
             "--json",
             "--out-dir",
             out.to_str().unwrap(),

@@ -84,7 +84,7 @@ pub fn load_ssdlite(
         return Err(LoadError::Config(format!(
             "engine = {:?} is not in this build; rebuild with `--features {}`, or choose an \
              engine it has",
-            engine.feature_name(),
+            engine.config_name(),
             engine.feature()
         )));
     }

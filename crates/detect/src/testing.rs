@@ -35,25 +35,13 @@ pub fn present(path: PathBuf) -> Option<PathBuf> {
     None
 }
 
-/// The fetched ssdlite model where the `skyfollow` binary finds it by
-/// default: `$SKYFOLLOW_MODELS`, else the per-user cache
-/// ([`models::default_models_dir`]), so one `skyfollow models fetch
-/// ssdlite` serves the tests too.
-pub fn ssdlite_model() -> Option<PathBuf> {
-    present(models::model_path(&models::SSDLITE, None))
-}
-
 /// The engine this build's model-backed tests run (tract when built, else
 /// onnxruntime), the model file it reads and the config that selects it;
 /// `None` (skipped, or a failure under [`REQUIRE_ENV`]) when the file, or
 /// for onnxruntime the library `ORT_DYLIB_PATH` names, is missing.
 pub fn ssdlite_setup() -> Option<(PathBuf, crate::SsdliteConfig)> {
     use crate::engine::EngineKind;
-    let engine = if EngineKind::Tract.available() {
-        EngineKind::Tract
-    } else {
-        EngineKind::Onnxruntime
-    };
+    let engine = EngineKind::built();
     let pb = models::model_path(&models::SSDLITE, None);
     let path = present(pb.with_file_name(engine.file_name()))?;
     if engine == EngineKind::Onnxruntime {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clap::Args;
 use serde_json::{json, Value};
+use skyfollow_detect::engine::EngineKind;
 use skyfollow_detect::{bench, load_ssdlite, SsdliteConfig};
 use skyfollow_sim::{Frame, Image};
 use skyfollow_task::detector::{Detection, Detector};
@@ -21,10 +22,15 @@ const SIMULATOR_ONLY: &[(&str, &str)] = &[
 /// Where the SSDLite model comes from (shared by `detect` and `bench detect`).
 #[derive(Args)]
 pub struct ModelArgs {
-    /// The frozen graph [default: ssdlite/frozen_inference_graph.pb in the
-    /// models directory].
+    /// The model file [default: ssdlite/frozen_inference_graph.pb in the
+    /// models directory for tract, ssdlite/ssdlite.onnx for onnxruntime].
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
+    /// The engine that runs it, tract or onnxruntime [default: `detect`
+    /// tract when built, else onnxruntime; `bench detect --world` the
+    /// configuration's `[detector.ssdlite] engine`].
+    #[arg(long, value_name = "ENGINE")]
+    engine: Option<EngineKind>,
     /// Models directory [default: $SKYFOLLOW_MODELS, else
     /// $XDG_CACHE_HOME/skyfollow/models, else ~/.cache/skyfollow/models].
     #[arg(long, value_name = "DIR")]
@@ -68,6 +74,7 @@ fn image_detector(
     }
     let mut config = SsdliteConfig {
         model: model.model.clone(),
+        engine: model.engine.unwrap_or(EngineKind::built()),
         ..Default::default()
     };
     if let Some(t) = score_threshold {
@@ -234,12 +241,16 @@ pub fn bench(args: BenchDetectArgs) -> anyhow::Result<()> {
         if task.backend(&cfg)? != skyfollow_train::setup::Backend::Embedded {
             bail!("bench detect --world measures on the embedded simulator: drop --backend");
         }
+        let ssdlite = &mut cfg.detector.ssdlite;
+        if let Some(engine) = args.model.engine {
+            ssdlite.engine = engine;
+        }
         if let Some(model) = &args.model.model {
-            cfg.detector.ssdlite.model = Some(model.clone());
+            ssdlite.model = Some(model.clone());
         } else if let Some(dir) = &args.model.models_dir {
             let path =
                 skyfollow_detect::models::model_path(&skyfollow_detect::models::SSDLITE, Some(dir));
-            cfg.detector.ssdlite.model = Some(path);
+            ssdlite.model = Some(path.with_file_name(ssdlite.engine.file_name()));
         }
         if args.placed.placed {
             return super::bench_placed::run(

@@ -35,8 +35,18 @@ impl EngineKind {
         }
     }
 
-    /// Its name in `[detector.ssdlite] engine`.
-    pub const fn feature_name(self) -> &'static str {
+    /// The engine a command without a configuration runs (`skyfollow
+    /// detect`): tract when this build has it, else onnxruntime.
+    pub const fn built() -> Self {
+        if Self::Tract.available() {
+            Self::Tract
+        } else {
+            Self::Onnxruntime
+        }
+    }
+
+    /// Its name in `[detector.ssdlite] engine` and `--engine`.
+    pub const fn config_name(self) -> &'static str {
         match self {
             Self::Tract => "tract",
             Self::Onnxruntime => "onnxruntime",
@@ -57,6 +67,16 @@ impl EngineKind {
             Self::Tract => "frozen_inference_graph.pb",
             Self::Onnxruntime => "ssdlite.onnx",
         }
+    }
+}
+
+impl std::str::FromStr for EngineKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        [Self::Tract, Self::Onnxruntime]
+            .into_iter()
+            .find(|e| e.config_name() == s)
+            .ok_or_else(|| format!("unknown engine {s:?}: expected tract or onnxruntime"))
     }
 }
 
