@@ -198,6 +198,7 @@ class Policy:
             "task.actions": json.loads(self.metadata["actions"]),
             "task.observation.proprio": self.metadata.get("proprio") == "true",
             "task.observation.scan": self.metadata.get("scan") == "true",
+            "task.observation.target": self.metadata.get("target") == "true",
         }
 
     def sha256(self) -> str:

@@ -26,8 +26,8 @@ pub const MEMBERS_KEY: &str = "members";
 pub const MAX_MEMBERS: usize = 32;
 /// The metadata keys every member must share and the file carries: the
 /// action table, and what the frames carry painted (the drone's own state,
-/// its remembered surroundings).
-const SHARED_KEYS: [&str; 3] = ["actions", "proprio", "scan"];
+/// its remembered surroundings, the person's last sighting).
+const SHARED_KEYS: [&str; 4] = ["actions", "proprio", "scan", "target"];
 
 /// How many networks a policy file's metadata says it holds: 1 for a
 /// policy file, `members` (2 to [`MAX_MEMBERS`]) for an ensemble; an error

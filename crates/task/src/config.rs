@@ -161,15 +161,22 @@ pub struct ObservationConfig {
     /// integrated from its own frames and odometry, read out as a ring of
     /// distances, so that a follower knows what is behind it.
     pub scan: bool,
+    /// Paint where the person was last seen into the two rows under the
+    /// top (under `proprio`'s, when it is on; `observation::TARGET_ROWS`):
+    /// their bearing round the drone, how long ago and how far, from a
+    /// [`crate::sighting::Tracker`] of the boxes and the odometry, so that
+    /// a follower that lost the person knows which way they went.
+    pub target: bool,
 }
 
 impl ObservationConfig {
-    /// The painting switch `proprio` or `scan` by name (policy files record
-    /// them under these names); `None` for another name.
+    /// The painting switch `proprio`, `scan` or `target` by name (policy
+    /// files record them under these names); `None` for another name.
     pub fn painted_mut(&mut self, name: &str) -> Option<&mut bool> {
         match name {
             "proprio" => Some(&mut self.proprio),
             "scan" => Some(&mut self.scan),
+            "target" => Some(&mut self.target),
             _ => None,
         }
     }
@@ -179,18 +186,29 @@ impl ObservationConfig {
         match name {
             "proprio" => Some(self.proprio),
             "scan" => Some(self.scan),
+            "target" => Some(self.target),
             _ => None,
         }
     }
 
-    /// The rows of a frame that hold depth (the others are painted by
-    /// `proprio` and `scan`).
-    pub fn depth_rows(&self) -> std::ops::Range<usize> {
-        let top = if self.proprio {
+    /// The first row `target` paints (under `proprio`'s).
+    pub fn target_row(&self) -> usize {
+        if self.proprio {
             crate::observation::PROPRIO_ROWS
         } else {
             0
-        };
+        }
+    }
+
+    /// The rows of a frame that hold depth (the others are painted by
+    /// `proprio`, `target` and `scan`).
+    pub fn depth_rows(&self) -> std::ops::Range<usize> {
+        let top = self.target_row()
+            + if self.target {
+                crate::observation::TARGET_ROWS
+            } else {
+                0
+            };
         let bottom = if self.scan {
             crate::observation::SCAN_ROWS
         } else {
@@ -209,6 +227,7 @@ impl Default for ObservationConfig {
             d_max: 20.0,
             proprio: false,
             scan: false,
+            target: false,
         }
     }
 }
@@ -306,7 +325,7 @@ impl TaskConfig {
             return Err(bad(
                 "task.observation.height",
                 format!(
-                    "{}: expected at least {} rows with proprio/scan painting {painted}",
+                    "{}: expected at least {} rows with proprio/target/scan painting {painted}",
                     o.height,
                     painted + 8
                 ),

@@ -118,7 +118,9 @@ impl<S: Simulator, D: Detector> FollowEnv<S, D> {
             }
         }
         Ok(Self {
-            encoder: StateEncoder::new(cfg.observation.clone()).with_fov_h(sim.camera().fov_h),
+            encoder: StateEncoder::new(cfg.observation.clone())
+                .with_fov_h(sim.camera().fov_h)
+                .with_period(cfg.control_period),
             sim,
             detector,
             commands,

@@ -19,6 +19,7 @@ pub mod observation;
 pub mod policy;
 pub mod reward;
 pub mod seen;
+pub mod sighting;
 
 pub use config::{ActionSpec, ConfigError, ObservationConfig, RewardConfig, TaskConfig};
 pub use detector::{DetectError, Detection, Detector, GroundTruthConfig, GroundTruthDetector};

@@ -5,12 +5,14 @@
 //! detected box filled with 1.0. Frames are quantised to u8 (`v * 255`),
 //! which is what the replay buffer stores; `k` frames are stacked oldest
 //! first and the stack is refilled with the first frame at each reset.
-//! With `proprio` the top rows carry the drone's own state; with `scan` the
-//! bottom rows carry what it remembers round it.
+//! With `proprio` the top rows carry the drone's own state; with `target`
+//! the rows under them where the person was last seen; with `scan` the
+//! bottom rows what the drone remembers round it.
 
 use crate::config::ObservationConfig;
 use crate::detector::Detection;
 use crate::seen::{FrameGeometry, Memory, SeenMap};
+use crate::sighting::Tracker;
 use glam::Vec2;
 use skyfollow_sim::{Image, VehicleState};
 
@@ -59,30 +61,47 @@ pub struct StateEncoder {
     resized: Vec<f32>,
     /// `scan`'s map of what the drone has seen this episode.
     scan: Option<Memory>,
+    /// `target`'s last sighting of the person, and how its frames read.
+    target: Option<(Tracker, FrameGeometry)>,
+    /// Seconds between frames (the control period), for `target`'s ages.
+    period: f32,
 }
 
 impl StateEncoder {
     /// An encoder for a camera of 90 degrees' horizontal field of view
-    /// ([`Self::with_fov_h`] for another).
+    /// ([`Self::with_fov_h`] for another) and frames the task's default
+    /// control period apart ([`Self::with_period`]).
     pub fn new(cfg: ObservationConfig) -> Self {
         let n = cfg.width * cfg.height;
-        let scan = cfg
-            .scan
-            .then(|| Memory::new(FrameGeometry::of(&cfg, std::f32::consts::FRAC_PI_2)));
+        let geometry = FrameGeometry::of(&cfg, std::f32::consts::FRAC_PI_2);
+        let scan = cfg.scan.then(|| Memory::new(geometry.clone()));
+        let target = cfg.target.then(|| (Tracker::default(), geometry));
         Self {
             frames: vec![vec![0; n]; cfg.stack],
             head: 0,
             resized: vec![0.0; n],
             scan,
+            target,
+            period: crate::config::TaskConfig::default().control_period,
             cfg,
         }
     }
 
-    /// The camera's horizontal field of view (radians), for `scan`'s rays.
+    /// The camera's horizontal field of view (radians), for `scan`'s rays
+    /// and `target`'s bearings.
     pub fn with_fov_h(mut self, fov_h: f32) -> Self {
         if let Some(s) = &mut self.scan {
             s.geometry.fov_h = fov_h;
         }
+        if let Some((_, g)) = &mut self.target {
+            g.fov_h = fov_h;
+        }
+        self
+    }
+
+    /// Seconds between frames, for `target`'s ages.
+    pub fn with_period(mut self, period: f32) -> Self {
+        self.period = period;
         self
     }
 
@@ -139,6 +158,11 @@ impl StateEncoder {
         if self.cfg.proprio {
             paint_proprio(vehicle, w, out);
         }
+        if let Some((t, g)) = &mut self.target {
+            let (eye, yaw) = (vehicle.pose.position, vehicle.pose.yaw);
+            t.update(detection.map(|d| &d.bbox), g, eye, yaw, self.period);
+            paint_target(t, eye, yaw, w, self.cfg.target_row(), out);
+        }
         if let Some(s) = &mut self.scan {
             let (eye, yaw) = (vehicle.pose.position, vehicle.pose.yaw);
             let bbox = detection.map(|d| &d.bbox);
@@ -156,6 +180,9 @@ impl StateEncoder {
     ) -> Observation {
         if let Some(s) = &mut self.scan {
             s.map.reset(vehicle.pose.position.truncate());
+        }
+        if let Some((t, _)) = &mut self.target {
+            t.reset();
         }
         let mut first = std::mem::take(&mut self.frames[0]);
         self.encode_frame(depth, detection, vehicle, &mut first);
@@ -230,6 +257,42 @@ fn paint_proprio(v: &VehicleState, w: usize, out: &mut [u8]) {
         for row in 0..PROPRIO_ROWS {
             out[row * w + i * band..row * w + (i + 1) * band].fill(q);
         }
+    }
+}
+
+/// The rows `target` paints, under `proprio`'s.
+pub const TARGET_ROWS: usize = 2;
+/// Seconds a sighting is painted (its first row fades to black over them).
+pub const TARGET_MEMORY: f32 = 8.0;
+/// The distance (m) of `target`'s 255 in its second row.
+pub const TARGET_RANGE: f32 = 8.0;
+/// Seconds the person is taken to walk on as last seen.
+const TARGET_HORIZON: f32 = 1.0;
+
+/// Where the person was last seen, in the rows from `row`: each column a
+/// bearing round the drone as `scan`'s (the centre ahead, the edges
+/// behind), black but for three columns at the person's bearing (where
+/// they would be had they walked on for up to a second as seen): in the
+/// first row how fresh the sighting is (255 now, fading over
+/// [`TARGET_MEMORY`]), in the second its distance (`/ TARGET_RANGE`).
+fn paint_target(t: &Tracker, eye: glam::Vec3, yaw: f32, w: usize, row: usize, out: &mut [u8]) {
+    let rows = &mut out[row * w..(row + TARGET_ROWS) * w];
+    rows.fill(0);
+    let Some((at, age)) = t.predicted(TARGET_HORIZON) else {
+        return;
+    };
+    if age > TARGET_MEMORY {
+        return;
+    }
+    let d = at - eye.truncate();
+    let bearing = skyfollow_sim::drone::wrap_angle(d.y.atan2(d.x) - yaw);
+    let column = ((bearing + std::f32::consts::PI) / std::f32::consts::TAU * w as f32) as isize;
+    let fresh = (((1.0 - age / TARGET_MEMORY) * 255.0 + 0.5) as u8).max(1);
+    let far = ((d.length() / TARGET_RANGE).clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+    for c in column - 1..=column + 1 {
+        let c = c.rem_euclid(w as isize) as usize;
+        rows[c] = fresh;
+        rows[w + c] = far;
     }
 }
 
@@ -335,6 +398,7 @@ mod tests {
             d_max: 20.0,
             proprio: false,
             scan: false,
+            target: false,
         }
     }
 
@@ -447,6 +511,43 @@ mod tests {
             assert_eq!(r, [255, 255, 128, 128, 255, 255, 128, 128, 128, 128]);
         }
         assert!(o.data[20..].iter().all(|&x| x == 128));
+    }
+
+    /// `target` points where the person was: ahead while their box is in
+    /// the frame, behind once the drone has turned round without seeing
+    /// them, fading, and under `proprio`'s rows when both are on.
+    #[test]
+    fn target_points_where_the_person_was_last_seen() {
+        let (w, h) = (42, 42);
+        let mut c = cfg(w, h, 1);
+        c.target = true;
+        c.proprio = true;
+        let mut e = StateEncoder::new(c).with_period(0.5);
+        let img = depth(w, h, |_, _| 10.0);
+        // The whole figure 7.35 px tall in the centre: 5 m ahead.
+        let d = Detection {
+            class: "person".into(),
+            score: 1.0,
+            bbox: [0.48, 0.5 - 3.675 / 42.0, 0.52, 0.5 + 3.675 / 42.0],
+        };
+        let mut v = VehicleState::default();
+        let row = |o: &Observation, r: usize| o.latest()[r * w..(r + 1) * w].to_vec();
+        let o = e.reset(&img, Some(&d), &v);
+        let (fresh, far) = (PROPRIO_ROWS, PROPRIO_ROWS + 1);
+        let lit = |r: Vec<u8>| -> Vec<usize> { (0..w).filter(|&i| r[i] > 0).collect() };
+        assert_eq!(lit(row(&o, fresh)), [w / 2 - 1, w / 2, w / 2 + 1]);
+        assert_eq!(row(&o, fresh)[w / 2], 255);
+        assert_eq!(row(&o, far)[w / 2], 159); // 5 m of 8
+        assert_eq!(e.cfg.depth_rows(), 4..h);
+        v.pose.yaw = std::f32::consts::PI;
+        let o = e.push(&img, None, &v);
+        assert_eq!(lit(row(&o, fresh)), [0, 1, w - 1]);
+        assert_eq!(row(&o, fresh)[0], 239); // half a second of eight old
+                                            // The rows below are depth again.
+        assert!(o.latest()[4 * w..].iter().all(|&x| x == 128));
+        // A new episode forgets the person.
+        let o = e.reset(&img, None, &v);
+        assert!(row(&o, fresh).iter().chain(&row(&o, far)).all(|&x| x == 0));
     }
 
     #[test]

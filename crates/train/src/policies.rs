@@ -183,9 +183,10 @@ pub fn policy_actions(spec: &str) -> anyhow::Result<Option<Vec<ActionSpec>>> {
 }
 
 /// The policy-file metadata keys saying its frames were painted with the
-/// drone's own state (`task.observation.proprio`) or its remembered
-/// surroundings (`task.observation.scan`); "true", or absent for not.
-pub const PAINTED_KEYS: [&str; 2] = ["proprio", "scan"];
+/// drone's own state (`task.observation.proprio`), its remembered
+/// surroundings (`task.observation.scan`) or the person's last sighting
+/// (`task.observation.target`); "true", or absent for not.
+pub const PAINTED_KEYS: [&str; 3] = ["proprio", "scan", "target"];
 
 /// Whether a policy file (every file of an ensemble) was trained with the
 /// `task.observation.{key}` painting (`key` one of [`PAINTED_KEYS`]);

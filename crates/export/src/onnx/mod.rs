@@ -119,6 +119,10 @@ pub fn policy_to_onnx(bytes: &[u8], origin: &str) -> Result<ModelProto, ExportEr
             "scan",
             "the drone's remembered surroundings painted into its frames' bottom rows",
         ),
+        (
+            "target",
+            "the person's last sighting painted into its frames' top rows",
+        ),
     ] {
         if tensors.metadata.get(key).map(String::as_str) == Some("true") {
             return Err(ExportError::Format(format!(

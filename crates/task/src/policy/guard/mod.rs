@@ -24,16 +24,15 @@ use crate::config::{check_all, ConfigError};
 use crate::env::StepInfo;
 use crate::observation::Observation;
 pub use crate::seen::SeenMap;
-use crate::seen::{whole, FrameGeometry, FrameRays, PERSON_HEIGHT};
+use crate::seen::{FrameGeometry, FrameRays, PERSON_HEIGHT};
+use crate::sighting::place;
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use skyfollow_sim::drone::{wrap_angle, Drone, FlightModel};
 use skyfollow_sim::VelocityCommand;
 use std::ops::Range;
 
-/// Shoulder width (m) for the distance of a box cut by the frame, and the
-/// person's radius (m) for clearance.
-const PERSON_WIDTH: f32 = 0.5;
+/// The person's radius (m) for clearance.
 const PERSON_RADIUS: f32 = 0.3;
 
 /// How the guard treats space the drone has never seen.
@@ -205,10 +204,9 @@ impl<P: Policy> Guard<P> {
         self.overrides
     }
 
-    /// Integrates the newest frame, seen from the camera at `eye`, heading
-    /// `yaw`; the person's box left out.
-    fn integrate(&mut self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) {
-        let geometry = FrameGeometry {
+    /// How the guard reads `obs`'s frames.
+    fn geometry(&self, obs: &Observation) -> FrameGeometry {
+        FrameGeometry {
             width: obs.width,
             height: obs.height,
             fov_h: self.airframe.fov_h,
@@ -216,27 +214,23 @@ impl<P: Policy> Guard<P> {
             rows: self.airframe.depth_rows.clone(),
             range: self.cfg.range,
             carve_stride: self.cfg.carve_stride,
-        };
+        }
+    }
+
+    /// Integrates the newest frame, seen from the camera at `eye`, heading
+    /// `yaw`; the person's box left out.
+    fn integrate(&mut self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) {
+        let geometry = self.geometry(obs);
         let bbox = info.detection.as_ref().map(|d| &d.bbox);
         self.rays
             .integrate(&mut self.map, &geometry, obs.latest(), bbox, eye, yaw);
     }
 
-    /// Where the person stands (world xy), from the box seen from `eye` at
-    /// heading `yaw`: its centre's bearing, and its height (or, cut by the
-    /// frame's top or bottom, its width) for the distance.
+    /// Where the person stands (world xy), from this step's box seen from
+    /// `eye` at heading `yaw` ([`place`]).
     fn person_at(&self, obs: &Observation, info: &StepInfo, eye: Vec3, yaw: f32) -> Option<Vec2> {
         let d = info.detection.as_ref()?;
-        let (w, h) = (obs.width as f32, obs.height as f32);
-        let focal = (w / 2.0) / (self.airframe.fov_h / 2.0).tan();
-        let distance = if whole(&d.bbox) {
-            focal * PERSON_HEIGHT / ((d.bbox[3] - d.bbox[1]) * h).max(1.0)
-        } else {
-            focal * PERSON_WIDTH / ((d.bbox[2] - d.bbox[0]) * w).max(1.0)
-        };
-        let bearing = (((d.bbox[0] + d.bbox[2]) / 2.0 - 0.5) * w / focal).atan();
-        let (s, c) = (yaw + bearing).sin_cos();
-        Some(eye.truncate() + Vec2::new(c, s) * distance)
+        Some(place(&d.bbox, &self.geometry(obs), eye, yaw))
     }
 
     /// The drone's velocity and yaw rate now, from the odometry of the last
