@@ -86,6 +86,12 @@ pub struct GuardConfig {
     /// walking at the drone at `person_speed` from when they were last
     /// seen; 0 forgets them with the box.
     pub person_memory: f32,
+    /// Seconds without a box after which the guard searches: it turns the
+    /// way the person was last seen (kept until a box comes back), with
+    /// the fastest-turning safe action of the table, instead of the
+    /// follower's; 0 leaves the follower alone. A follower that lost the
+    /// person facing a wall hovers there (docs/results.md).
+    pub search_after: f32,
 }
 
 impl Default for GuardConfig {
@@ -103,6 +109,7 @@ impl Default for GuardConfig {
             carve_stride: 5,
             person_speed: 0.5,
             person_memory: 0.0,
+            search_after: 0.0,
         }
     }
 }
@@ -115,6 +122,7 @@ impl GuardConfig {
             &[
                 ("margin", self.margin),
                 ("person_memory", self.person_memory),
+                ("search_after", self.search_after),
             ],
             |v| v.is_finite() && v >= 0.0,
             "a finite number >= 0",
@@ -168,6 +176,8 @@ pub struct Guard<P> {
     last: Option<(usize, Drone)>,
     /// The step the person was last placed from a box, and where.
     seen: Option<(usize, Vec2)>,
+    /// The way a search turns (+1 right, -1 left), fixed when it starts.
+    search: Option<f32>,
     overrides: u64,
     /// The frames' rays (scratch).
     rays: FrameRays,
@@ -189,6 +199,7 @@ impl<P: Policy> Guard<P> {
             airframe,
             last: None,
             seen: None,
+            search: None,
             overrides: 0,
             rays: FrameRays::default(),
         }
@@ -281,6 +292,51 @@ impl<P: Policy> Guard<P> {
         (age <= self.cfg.person_memory).then_some((q, age))
     }
 
+    /// With `search_after`, and no box for that long: the safe action that
+    /// turns fastest the way the person was last seen (the way is chosen
+    /// when the search starts: turning back and forth at a bearing that
+    /// changes sign as the drone turns would find no one), the least
+    /// translation first among equals; `None` to leave the follower alone.
+    fn searching(
+        &mut self,
+        info: &StepInfo,
+        eye: Vec3,
+        yaw: f32,
+        flights: &[(bool, usize)],
+    ) -> Option<usize> {
+        let since = self.seen.map_or(0, |(step, _)| step);
+        let lost = info.step.saturating_sub(since) as f32 * self.airframe.control_period;
+        if self.cfg.search_after <= 0.0 || lost < self.cfg.search_after {
+            self.search = None;
+            return None;
+        }
+        let way = *self.search.get_or_insert_with(|| {
+            let bearing = self.seen.map_or(0.0, |(_, q)| {
+                let d = q - eye.truncate();
+                wrap_angle(d.y.atan2(d.x) - yaw)
+            });
+            if bearing < 0.0 {
+                -1.0
+            } else {
+                1.0
+            }
+        });
+        let c = &self.commands;
+        (0..c.len())
+            .filter(|&a| flights[a].0 && c[a].yaw_rate * way > 0.0)
+            .min_by(|&a, &b| {
+                let key = |a: usize| {
+                    (
+                        -c[a].yaw_rate.abs(),
+                        c[a].forward.abs() + c[a].vertical.abs(),
+                    )
+                };
+                key(a)
+                    .partial_cmp(&key(b))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+    }
+
     /// Flies action `a` from `start`, then brakes: how many flight-model
     /// steps stay passable, and whether all of them do. The person (where
     /// they were seen `age` seconds ago) walks at the drone at
@@ -324,6 +380,7 @@ impl<P: Policy> Policy for Guard<P> {
     fn reset(&mut self, seed: u64) {
         self.last = None;
         self.seen = None;
+        self.search = None;
         self.inner.reset(seed);
     }
     fn act(&mut self, obs: &Observation, info: &StepInfo) -> usize {
@@ -349,6 +406,12 @@ impl<P: Policy> Policy for Guard<P> {
         let flights: Vec<(bool, usize)> = (0..self.commands.len())
             .map(|a| self.fly(start, a, person))
             .collect();
+        if let Some(a) = self.searching(info, p, yaw, &flights) {
+            if a != wanted {
+                self.overrides += 1;
+            }
+            return a;
+        }
         if flights[wanted].0 {
             return wanted;
         }
