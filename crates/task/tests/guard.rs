@@ -132,3 +132,41 @@ fn a_person_the_boxes_lost_is_remembered_for_person_memory_seconds() {
     assert!(!flies_on(2.0), "remembered for 2 s");
     assert!(flies_on(0.5), "a second later, past a memory of 0.5 s");
 }
+
+#[test]
+fn lost_for_search_after_seconds_it_turns_the_way_the_person_went() {
+    // Seen at reset; then no box for 5 s, the drone turned so that the
+    // person's last place lies 1 rad to its left (or right). The follower
+    // hovers; the guard's search turns it the way they went (4: forward
+    // 0.25 m/s turning left at 60 deg/s, 5: right), and keeps that way
+    // once the bearing changes sign, until a box comes back.
+    let mut e = env();
+    let (obs, seen) = e.reset(3).unwrap();
+    assert!(seen.detected());
+    let person = seen.person.unwrap().position;
+    let to = (person - seen.drone.position).truncate();
+    let lost_at = |step: usize, turned: f32| {
+        let mut lost = seen.clone();
+        lost.detection = None;
+        lost.step = step;
+        lost.drone.yaw = to.y.atan2(to.x) + turned;
+        lost
+    };
+    let cfg = |search_after: f32| GuardConfig {
+        search_after,
+        ..GuardConfig::default()
+    };
+    for (turned, way) in [(1.0, 4), (-1.0, 5)] {
+        let mut g = guarded(&e, 14, cfg(4.0));
+        g.act(&obs, &seen);
+        assert_eq!(g.act(&obs, &lost_at(8, turned)), 14, "2 s: not yet");
+        assert_eq!(g.act(&obs, &lost_at(20, turned)), way, "5 s: searching");
+        assert_eq!(g.act(&obs, &lost_at(21, -turned)), way, "the same way");
+        let mut back = seen.clone();
+        back.step = 22;
+        assert_eq!(g.act(&obs, &back), 14, "found: the follower's again");
+    }
+    let mut off = guarded(&e, 14, cfg(0.0));
+    off.act(&obs, &seen);
+    assert_eq!(off.act(&obs, &lost_at(20, 1.0)), 14, "off by default");
+}

@@ -15,7 +15,9 @@
 //! kept when it is safe; otherwise the guard takes the safe action the
 //! follower scores best ([`Policy::action_costs`]: a trained follower's
 //! negated Q-values), and with none safe the one that stays passable
-//! longest. This is the follower's reflex, as an autopilot's collision
+//! longest. With `search_after`, a follower that lost the person for that
+//! long is turned the way they went (the fastest-turning safe action)
+//! until a box comes back. This is the follower's reflex, as an autopilot's collision
 //! prevention limits velocity setpoints by its range sensors (PX4's
 //! `CP_DIST`, with `CP_GO_NO_DATA` the choice `unknown` makes).
 
