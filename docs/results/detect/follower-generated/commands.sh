@@ -26,3 +26,11 @@ for r in full fullnoise; do
   skyfollow eval --policy runs/follower-hg-$r-s7/best.safetensors $E --detector ssdlite --json \
       --per-world $OUT/student-$r-ssdlite.csv > $OUT/student-$r-ssdlite.json
 done
+# The guard's search (configs/search.toml) on the same 10 worlds, the human
+# figure, ground truth and SSDLite on onnxruntime (--features onnxruntime,
+# scripts/ssdlite-onnx.sh, ORT_DYLIB_PATH; 80 s on one core for SSDLite's):
+C="--config configs/guard.toml --config configs/search.toml --world generated --world-seeds 100000..100010 --seed 1000 --set sim.figure=\"full\""
+skyfollow eval --policy models/follower.safetensors $C --json \
+    --per-world $OUT/search-ground-truth-full.csv > $OUT/search-ground-truth-full.json
+skyfollow eval --policy models/follower.safetensors $C --detector ssdlite --set 'detector.ssdlite.engine="onnxruntime"' --json \
+    --per-world $OUT/search-ssdlite-full.csv > $OUT/search-ssdlite-full.json
