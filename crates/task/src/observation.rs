@@ -542,8 +542,9 @@ mod tests {
         v.pose.yaw = std::f32::consts::PI;
         let o = e.push(&img, None, &v);
         assert_eq!(lit(row(&o, fresh)), [0, 1, w - 1]);
-        assert_eq!(row(&o, fresh)[0], 239); // half a second of eight old
-                                            // The rows below are depth again.
+        // Half a second of eight old.
+        assert_eq!(row(&o, fresh)[0], 239);
+        // The rows below are depth again.
         assert!(o.latest()[4 * w..].iter().all(|&x| x == 128));
         // A new episode forgets the person.
         let o = e.reset(&img, None, &v);

@@ -160,8 +160,8 @@ pub struct Airframe {
     pub fov_h: f32,
     /// Depth (m) of a frame's 1.0 (`task.observation.d_max`).
     pub d_max: f32,
-    /// The frames' rows that hold depth (`proprio` and `scan` paint the
-    /// others: `ObservationConfig::depth_rows`).
+    /// The frames' rows that hold depth (`proprio`, `target` and `scan`
+    /// paint the others: `ObservationConfig::depth_rows`).
     pub depth_rows: Range<usize>,
 }
 
